@@ -1,0 +1,61 @@
+"""hintik: online, sensor-guided, collision-free inverse kinematics of redundant arms.
+
+The method of Assal, Watanabe and Izumi (fuzzy hints + an online-trained hint-input
+network), batched over episodes. Main entry points: :class:`Arm`, :class:`Space`,
+:func:`tube`, :func:`simulate`, :class:`RunConfig`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from hintik.errors import (
+    ConfigError,
+    HintikError,
+    OutputError,
+    PoseError,
+    RobotError,
+    SpaceError,
+    UnknownNameError,
+)
+
+__version__ = "0.1.0"
+
+_LAZY = {
+    "Arm": "hintik.arm",
+    "Space": "hintik.space",
+    "tube": "hintik.space",
+    "turtle_centerline": "hintik.space",
+    "simulate": "hintik.simulate",
+    "RunConfig": "hintik.simulate",
+    "Rollout": "hintik.simulate",
+    "SensorConfig": "hintik.sensor",
+    "PlannerConfig": "hintik.planner",
+    "Episode": "hintik.result",
+    "plot_episode": "hintik.plot",
+    "make_controller": "hintik.controllers",
+    "make_hint": "hintik.hints",
+    "CONTROLLERS": "hintik.controllers",
+    "HINTS": "hintik.hints",
+}
+
+__all__ = [
+    "HintikError",
+    "RobotError",
+    "SpaceError",
+    "PoseError",
+    "ConfigError",
+    "UnknownNameError",
+    "OutputError",
+    "__version__",
+    *_LAZY,
+]
+
+
+def __getattr__(name: str) -> Any:
+    # lazy: `import hintik` stays fast; torch and the kinematics load on first use
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'hintik' has no attribute {name!r}")

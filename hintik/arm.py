@@ -1,0 +1,453 @@
+"""The arm: a serial chain read from URDF (eqs. 5-6, 41).
+
+The URDF is parsed and validated with yourdfpy; the pytorch-kinematics serial
+chain is then built from yourdfpy's float64 data rather than from the URDF text,
+because pytorch-kinematics parses origins in float32 and defaults a missing
+``<axis>`` to z, where the URDF specification says x.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytorch_kinematics as pk
+import torch
+from lxml import etree
+
+from hintik.errors import RobotError
+
+__all__ = ["Arm", "Kinematics", "bundled_robots", "resolve_robot"]
+
+_SUPPORTED = {
+    "revolute": "revolute",
+    "continuous": "revolute",
+    "prismatic": "prismatic",
+    "fixed": "fixed",
+}
+
+
+def _robots_dir() -> Path:
+    """The bundled ``robots/`` folder: inside the installed package, or beside it in a checkout."""
+    installed = Path(str(resources.files("hintik"))) / "robots"
+    if installed.is_dir():
+        return installed
+    return Path(__file__).resolve().parent.parent / "robots"
+
+
+def bundled_robots() -> list[str]:
+    """Names of the bundled robots (``planar3``, ...)."""
+    return sorted(p.stem for p in _robots_dir().glob("*.urdf"))
+
+
+def resolve_robot(robot: str | Path) -> Path:
+    """A bundled robot's name or a path to a URDF file -> the file's path."""
+    p = Path(robot)
+    if p.suffix.lower() == ".urdf" or p.exists() or len(p.parts) > 1:
+        if not p.is_file():
+            raise RobotError(f"{p}: no such URDF file")
+        return p
+    candidate = _robots_dir() / f"{robot}.urdf"
+    if candidate.is_file():
+        return candidate
+    raise RobotError(
+        f"unknown robot {str(robot)!r}: not a file and not bundled; bundled robots: "
+        f"{', '.join(bundled_robots())}"
+    )
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Forward kinematics and the positional Jacobian at one batch of configurations.
+
+    Attributes:
+        points: ``(B, F, 3)`` [m] origin of every frame along the chain, root first,
+            end link last, in base coordinates; consecutive points are the link segments.
+        jacobian: ``(B, 3, n)`` [m/rad] positional Jacobian of the end link's origin (eq. 6).
+        rotation: ``(B, 3, 3)`` end link orientation in base coordinates (R_0^e of eq. 2).
+    """
+
+    points: torch.Tensor
+    jacobian: torch.Tensor
+    rotation: torch.Tensor
+
+    @property
+    def ee(self) -> torch.Tensor:
+        """``(B, 3)`` [m] end-effector position."""
+        return self.points[:, -1]
+
+
+class Arm:
+    """A serial arm from a URDF, with batched forward kinematics and Jacobian.
+
+    Args:
+        urdf: a path to a URDF file, the URDF text as ``bytes``, or a bundled robot's name.
+        end_link: the end link; by default the chain's single leaf.
+        root_link: the root link; by default the URDF's root.
+        dtype: dtype of the reference chain (float64 by default); calls follow their input's.
+
+    Raises:
+        RobotError: unreadable or malformed URDF, a chain that branches between the root
+            and the end link, floating / planar / mimic joints, an unknown link, zero length.
+    """
+
+    def __init__(
+        self,
+        urdf: str | Path | bytes,
+        *,
+        end_link: str | None = None,
+        root_link: str | None = None,
+        dtype: torch.dtype = torch.float64,
+    ) -> None:
+        if isinstance(urdf, bytes):
+            data, where = urdf, "<urdf bytes>"
+        else:
+            path = resolve_robot(urdf)
+            where = str(path)
+            try:
+                data = path.read_bytes()
+            except OSError as exc:
+                raise RobotError(f"{where}: cannot read ({exc.strerror})") from None
+        self.source = where
+        self._build(data, where, end_link, root_link)
+        self._dtype = dtype
+        self._chains: dict[tuple[torch.dtype, str], pk.SerialChain] = {}
+        self._chain(dtype, torch.device("cpu"))
+
+    # ------------------------------------------------------------------ parsing
+    def _build(self, data: bytes, where: str, end_link: str | None, root_link: str | None) -> None:
+        import yourdfpy  # local: importing it pulls trimesh, which is slow to load
+
+        try:
+            etree.fromstring(data)
+        except etree.XMLSyntaxError as exc:
+            raise RobotError(
+                f"{where}: not well-formed XML ({exc.msg}, line {exc.lineno})"
+            ) from None
+        try:
+            urdf = yourdfpy.URDF.load(
+                io.BytesIO(data),
+                build_scene_graph=False,
+                load_meshes=False,
+                load_collision_meshes=False,
+            )
+        except Exception as exc:  # yourdfpy raises assorted errors for bad URDF content
+            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise RobotError(f"{where}: not a valid URDF ({msg})") from None
+        robot = urdf.robot
+        self.name: str = robot.name or Path(where).stem
+        links = [link.name for link in robot.links]
+        if not links:
+            raise RobotError(f"{where}: the URDF has no links")
+        joints = list(robot.joints)
+        by_child: dict[str, object] = {}
+        children: dict[str, list[object]] = {name: [] for name in links}
+        for j in joints:
+            for role, link in (("parent", j.parent), ("child", j.child)):
+                if link not in children:
+                    raise RobotError(
+                        f"{where}: joint {j.name!r}: {role} link {link!r} is not defined"
+                    )
+            if j.child in by_child:
+                raise RobotError(
+                    f"{where}: link {j.child!r} has two parent joints "
+                    f"({by_child[j.child].name!r}, {j.name!r})"
+                )  # type: ignore[attr-defined]
+            by_child[j.child] = j
+            children[j.parent].append(j)
+        roots = [name for name in links if name not in by_child]
+        if root_link is None:
+            if len(roots) != 1:
+                raise RobotError(f"{where}: expected one root link, found {len(roots)}: {roots}")
+            root_link = roots[0]
+        elif root_link not in children:
+            raise RobotError(f"{where}: unknown root link {root_link!r}; links: {', '.join(links)}")
+        if end_link is None:
+            leaves = [name for name in links if not children[name] and name != root_link]
+            reachable = [leaf for leaf in leaves if self._path_to(leaf, root_link, by_child)]
+            if len(reachable) != 1:
+                raise RobotError(
+                    f"{where}: the chain branches (leaves: {', '.join(reachable) or 'none'}); "
+                    f"name the end link with end_link="
+                )
+            end_link = reachable[0]
+        elif end_link not in children:
+            raise RobotError(f"{where}: unknown end link {end_link!r}; links: {', '.join(links)}")
+        chain_joints = self._path_to(end_link, root_link, by_child)
+        if chain_joints is None:
+            raise RobotError(f"{where}: end link {end_link!r} is not below root link {root_link!r}")
+        for j in chain_joints[:-1]:
+            if len(children[j.child]) > 1:
+                names = ", ".join(c.name for c in children[j.child])
+                raise RobotError(
+                    f"{where}: the chain branches at link {j.child!r} "
+                    f"(joints {names}) between {root_link!r} and {end_link!r}"
+                )
+        if root_link != end_link and len(children[root_link]) > 1:
+            names = ", ".join(c.name for c in children[root_link])
+            raise RobotError(
+                f"{where}: the chain branches at root link {root_link!r} (joints {names})"
+            )
+        for j in chain_joints:
+            if j.type not in _SUPPORTED:
+                raise RobotError(
+                    f"{where}: joint {j.name!r} is {j.type}; hintik supports "
+                    f"revolute, continuous, prismatic and fixed joints"
+                )
+            if j.mimic is not None:
+                raise RobotError(
+                    f"{where}: joint {j.name!r} mimics {j.mimic.joint!r}; mimic "
+                    f"joints are not supported"
+                )
+        self.root_link: str = root_link
+        self.end_link: str = end_link
+        self._joints = chain_joints
+        origins = []
+        for j in chain_joints:
+            T = np.eye(4) if j.origin is None else np.asarray(j.origin, dtype=np.float64)
+            if not np.all(np.isfinite(T)):
+                raise RobotError(f"{where}: joint {j.name!r}: origin is not finite")
+            origins.append(T)
+        self._origins = origins
+        movable = [j for j in chain_joints if j.type != "fixed"]
+        if not movable:
+            raise RobotError(
+                f"{where}: the chain {root_link!r} -> {end_link!r} has no movable joint"
+            )
+        axes = []
+        for j in movable:
+            axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=np.float64)
+            norm = float(np.linalg.norm(axis))
+            if not np.isfinite(norm) or norm == 0.0:
+                raise RobotError(
+                    f"{where}: joint {j.name!r}: axis must be a non-zero finite vector"
+                )
+            axes.append(axis / norm)
+        self._axes = np.stack(axes)
+        self.joint_names: list[str] = [j.name for j in movable]
+        self.frame_names: list[str] = [root_link] + [j.child for j in chain_joints]
+        self.joint_types: list[str] = [_SUPPORTED[j.type] for j in movable]
+        lower, upper = [], []
+        for j in movable:
+            lim = j.limit
+            if j.type == "continuous" or lim is None:
+                lo, hi = -math.inf, math.inf
+            else:
+                lo = -math.inf if lim.lower is None else float(lim.lower)
+                hi = math.inf if lim.upper is None else float(lim.upper)
+            if lo > hi:
+                raise RobotError(f"{where}: joint {j.name!r}: lower limit {lo} > upper limit {hi}")
+            lower.append(lo)
+            upper.append(hi)
+        self._lower = np.asarray(lower)
+        self._upper = np.asarray(upper)
+
+    @staticmethod
+    def _path_to(link: str, root: str, by_child: dict[str, object]) -> list | None:
+        path: list = []
+        seen = set()
+        while link != root:
+            if link in seen or link not in by_child:
+                return None
+            seen.add(link)
+            joint = by_child[link]
+            path.append(joint)
+            link = joint.parent  # type: ignore[attr-defined]
+        return path[::-1]
+
+    def _chain(self, dtype: torch.dtype, device: torch.device) -> pk.SerialChain:
+        key = (dtype, str(device))
+        chain = self._chains.get(key)
+        if chain is not None:
+            return chain
+        f64 = torch.float64
+        root = pk.Frame(self.root_link, link=pk.Link(self.root_link), joint=pk.Joint())
+        parent = root
+        axis_iter = iter(self._axes)
+        for j, T in zip(self._joints, self._origins, strict=True):
+            jtype = _SUPPORTED[j.type]
+            axis = torch.tensor(next(axis_iter) if jtype != "fixed" else (0.0, 0.0, 1.0), dtype=f64)
+            offset = pk.Transform3d(matrix=torch.tensor(T, dtype=f64), dtype=f64)
+            frame = pk.Frame(
+                j.child,
+                link=pk.Link(j.child),
+                joint=pk.Joint(j.name, offset=offset, joint_type=jtype, axis=axis, dtype=f64),
+            )
+            parent.children = [frame]
+            parent = frame
+        chain = pk.SerialChain(pk.Chain(root, dtype=f64), self.end_link, self.root_link, dtype=f64)
+        if dtype != f64 or device.type != "cpu":
+            chain = chain.to(dtype=dtype, device=device)
+        if chain.n_joints != self.dof:
+            raise RobotError(
+                f"{self.source}: internal chain has {chain.n_joints} joints, expected {self.dof}"
+            )
+        self._chains[key] = chain
+        return chain
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def dof(self) -> int:
+        """Number of movable joints n."""
+        return len(self.joint_names)
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames F along the chain, root and end link included."""
+        return len(self.frame_names)
+
+    def limits(
+        self, dtype: torch.dtype = torch.float64, device: torch.device | str | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Joint limits ``(lower (n,), upper (n,))`` [rad or m]; +-inf where unlimited."""
+        return (
+            torch.tensor(self._lower, dtype=dtype, device=device),
+            torch.tensor(self._upper, dtype=dtype, device=device),
+        )
+
+    @property
+    def segment_lengths(self) -> np.ndarray:
+        """``(F-1,)`` [m] length of every segment between consecutive frame origins at zero pose.
+
+        For revolute chains these lengths do not depend on the pose.
+        """
+        pts = self.fk(torch.zeros(1, self.dof, dtype=torch.float64))[0].numpy()
+        return np.linalg.norm(np.diff(pts, axis=0), axis=1)
+
+    @property
+    def link_lengths(self) -> np.ndarray:
+        """``(n,)`` [m] a_j of eq. (3): from movable joint j to the next one (or the end)."""
+        seg = self.segment_lengths
+        owner = self._segment_owner()
+        out = np.zeros(self.dof)
+        for s, j in enumerate(owner):
+            if j >= 0:
+                out[j] += seg[s]
+        return out
+
+    def _segment_owner(self) -> list[int]:
+        """For every segment, the index of the movable joint that rotates it last (-1: none)."""
+        owner, current = [], -1
+        k = 0
+        for j in self._joints:
+            if j.type != "fixed":
+                current = k
+                k += 1
+            owner.append(current)
+        # Segment s runs from frame s to frame s+1 (the child of joint s) along joint s's
+        # origin, expressed in frame s: it turns with the last movable joint before joint s.
+        return [-1] + owner[:-1]
+
+    @property
+    def joint_frames(self) -> list[int]:
+        """Index, along the frames, of the frame at each movable joint (its child link)."""
+        return [i + 1 for i, j in enumerate(self._joints) if j.type != "fixed"]
+
+    @property
+    def axis_z_sign(self) -> np.ndarray:
+        """``(n,)`` sign of each joint axis along z (planar arms: +1 or -1)."""
+        return np.where(self._axes[:, 2] < 0, -1.0, 1.0)
+
+    @property
+    def sweep_radius(self) -> np.ndarray:
+        """``(n,)`` [m] r_j: an upper bound of the distance from joint j to any later point.
+
+        Every point of the arm moves at most ``sum_j |dtheta_j| r_j`` in a joint step;
+        prismatic joints count 1 per metre of travel.
+        """
+        seg = self.segment_lengths
+        out = []
+        for t, f in zip(self.joint_types, self.joint_frames, strict=True):
+            out.append(1.0 if t == "prismatic" else float(seg[f:].sum()))
+        return np.asarray(out)
+
+    @property
+    def reach(self) -> float:
+        """[m] an upper bound of the root-to-end-link distance (sum of segment lengths)."""
+        return float(self.segment_lengths.sum())
+
+    @property
+    def is_planar(self) -> bool:
+        """True when every joint axis is along z and every origin lies in z = 0."""
+        ax_ok = np.allclose(np.abs(self._axes[:, 2]), 1.0, atol=1e-12)
+        pos_ok = all(
+            abs(T[2, 3]) < 1e-12 and np.allclose(T[2, :3], [0, 0, 1], atol=1e-12)
+            for T in self._origins
+        )
+        return bool(ax_ok and pos_ok)
+
+    @property
+    def task_dims(self) -> int:
+        """m of eq. (5): 2 for a planar arm (x, y), 3 otherwise."""
+        return 2 if self.is_planar else 3
+
+    def __repr__(self) -> str:
+        return (
+            f"Arm({self.name!r}, dof={self.dof}, frames={self.n_frames}, "
+            f"root={self.root_link!r}, end={self.end_link!r})"
+        )
+
+    # ------------------------------------------------------------------ kinematics
+    def _prep(self, theta: torch.Tensor) -> tuple[torch.Tensor, pk.SerialChain]:
+        theta = torch.as_tensor(theta)
+        if not theta.is_floating_point():
+            theta = theta.to(self._dtype)
+        if theta.ndim == 1:
+            theta = theta.unsqueeze(0)
+        if theta.ndim != 2 or theta.shape[1] != self.dof:
+            raise ValueError(f"theta must be (B, {self.dof}), got {tuple(theta.shape)}")
+        return theta, self._chain(theta.dtype, theta.device)
+
+    def fk(self, theta: torch.Tensor) -> torch.Tensor:
+        """Positions of every frame along the chain.
+
+        Args:
+            theta: ``(B, n)`` [rad] joint angles (``(n,)`` is promoted to ``(1, n)``).
+
+        Returns:
+            ``(B, F, 3)`` [m] frame origins in base coordinates, root first.
+        """
+        theta, chain = self._prep(theta)
+        T = chain.forward_kinematics_tensor(theta)  # (F, B, 4, 4)
+        return T[:, :, :3, 3].transpose(0, 1)
+
+    def kinematics(self, theta: torch.Tensor) -> Kinematics:
+        """Frame positions, end-effector Jacobian and orientation from one FK pass.
+
+        Args:
+            theta: ``(B, n)`` [rad].
+        """
+        theta, chain = self._prep(theta)
+        T = chain.forward_kinematics_tensor(theta)
+        J = chain.jacobian_tensor(theta, all_transforms=T)[:, :3]
+        return Kinematics(
+            points=T[:, :, :3, 3].transpose(0, 1), jacobian=J, rotation=T[-1, :, :3, :3]
+        )
+
+    def jacobian(self, theta: torch.Tensor) -> torch.Tensor:
+        """``(B, 3, n)`` [m/rad] positional Jacobian of the end link origin (eq. 6)."""
+        return self.kinematics(theta).jacobian
+
+    def jacobian_autograd(self, theta: torch.Tensor) -> torch.Tensor:
+        """The same Jacobian by ``torch.autograd`` through the forward kinematics.
+
+        Slower; kept as the design's reference path and for arms whose analytic
+        Jacobian pytorch-kinematics cannot give.
+        """
+        theta, chain = self._prep(theta)
+
+        def ee(th: torch.Tensor) -> torch.Tensor:
+            T = chain.forward_kinematics_tensor(th, analytical_grad=False)
+            return T[-1, :, :3, 3].sum(0)  # rows independent: sum over batch keeps per-row grads
+
+        J = torch.autograd.functional.jacobian(ee, theta, vectorize=True)  # (3, B, n)
+        return J.permute(1, 0, 2)
+
+    def check_limits(self, theta: torch.Tensor) -> torch.Tensor:
+        """``(B,)`` bool, True where every joint is within its limits."""
+        lo, hi = self.limits(theta.dtype, theta.device)
+        return ((theta >= lo) & (theta <= hi)).all(-1)

@@ -1,0 +1,162 @@
+"""The controller interface and its registry (eqs. 7-8, 22-40, 43).
+
+A controller turns the desired Cartesian step and, when it uses one, the hint
+into a joint step. It sees the arm's own kinematics and the hint, never the
+walls; the one exception, the map-aware reference ``distance``, declares
+``needs_walls`` and is documented as cheating.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import torch
+
+from hintik.errors import ConfigError, UnknownNameError
+
+__all__ = [
+    "Controller",
+    "StepInput",
+    "StepOutput",
+    "CONTROLLERS",
+    "register",
+    "make_controller",
+    "damped_pinv",
+    "limit_redundancy",
+]
+
+
+@dataclass(frozen=True)
+class StepInput:
+    """What a controller sees at one control step.
+
+    Attributes:
+        theta: ``(B, n)`` [rad] current joint angles.
+        jacobian: ``(B, m, n)`` [m/rad] positional Jacobian, task rows only (m = 2 planar).
+        dp: ``(B, m)`` [m] desired end-effector displacement p_d - p.
+        dtheta_h: ``(B, n)`` [rad] theta_h - theta, or ``None`` for controllers without hint.
+        points: ``(B, F, 3)`` [m] frame origins along the chain (the arm's own kinematics).
+        active: ``(B,)`` bool, episodes still running; others may be ignored.
+        max_step: [rad] the loop's limit on one joint step; redundancy motion (null-space
+            or hint following) should be scaled to respect it, the task motion may not.
+    """
+
+    theta: torch.Tensor
+    jacobian: torch.Tensor
+    dp: torch.Tensor
+    dtheta_h: torch.Tensor | None
+    points: torch.Tensor
+    active: torch.Tensor
+    max_step: float = float("inf")
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """A controller's answer.
+
+    Attributes:
+        dtheta: ``(B, n)`` [rad] the joint step.
+        iters: ``(B,)`` online iterations spent (0 for closed-form controllers).
+        diverged: ``(B,)`` bool, True where the controller's state became unusable.
+    """
+
+    dtheta: torch.Tensor
+    iters: torch.Tensor
+    diverged: torch.Tensor
+
+
+CONTROLLERS: dict[str, type[Controller]] = {}
+
+
+def register(cls: type[Controller]) -> type[Controller]:
+    """Class decorator adding a controller to :data:`CONTROLLERS` under ``cls.name``."""
+    CONTROLLERS[cls.name] = cls
+    return cls
+
+
+class Controller(ABC):
+    """Base of every controller.
+
+    Subclasses set ``name`` and implement :meth:`step`; :meth:`reset` is called once
+    per rollout before the first step.
+
+    Class attributes:
+        name: registry name.
+        uses_hint: the loop computes theta_h for it.
+        guarded: the loop's cone guard (psi_j <= psi_j,max, from the plan) applies: the
+            hint-following controllers stop ``blocked`` rather than leave their cone.
+        needs_walls: it receives the walls (map-aware reference only).
+    """
+
+    name: ClassVar[str] = ""
+    uses_hint: ClassVar[bool] = False
+    guarded: ClassVar[bool] = False
+    needs_walls: ClassVar[bool] = False
+
+    def reset(
+        self, *, batch: int, n: int, m: int, theta0: torch.Tensor, seed: int, walls: Any = None
+    ) -> None:
+        """Prepare for a rollout of ``batch`` episodes (``theta0``: ``(B, n)`` [rad])."""
+        self.theta0 = theta0.clone()
+
+    @abstractmethod
+    def step(self, inp: StepInput) -> StepOutput:
+        """One joint step for every episode."""
+
+    def _out(
+        self,
+        dtheta: torch.Tensor,
+        iters: torch.Tensor | None = None,
+        diverged: torch.Tensor | None = None,
+    ) -> StepOutput:
+        B = dtheta.shape[0]
+        dev = dtheta.device
+        return StepOutput(
+            dtheta=dtheta,
+            iters=iters if iters is not None else torch.zeros(B, dtype=torch.long, device=dev),
+            diverged=diverged
+            if diverged is not None
+            else torch.zeros(B, dtype=torch.bool, device=dev),
+        )
+
+
+def damped_pinv(J: torch.Tensor, damping: float | torch.Tensor = 0.0) -> torch.Tensor:
+    """J^T (J J^T + lambda^2 I)^-1, ``(B, m, n)`` -> ``(B, n, m)``; lambda = 0: J^+ (full rank)."""
+    m = J.shape[-2]
+    A = J @ J.transpose(-1, -2)
+    lam = torch.as_tensor(damping, dtype=J.dtype, device=J.device)
+    A = A + (lam**2) * torch.eye(m, dtype=J.dtype, device=J.device)
+    return torch.linalg.solve(A, J).transpose(-1, -2)
+
+
+def limit_redundancy(task: torch.Tensor, extra: torch.Tensor, max_step: float) -> torch.Tensor:
+    """``task + a * extra`` with the largest ``a`` in [0, 1] keeping ``|.|_inf <= max_step``.
+
+    The task part is never scaled: where it alone exceeds ``max_step`` the loop's guard
+    stops the episode. ``a`` is found per episode in closed form on each joint.
+    """
+    if not math.isfinite(max_step):
+        return task + extra
+    # per joint: |t + a e| <= M  <=>  a <= (M - t sign(e)) / |e|
+    e_abs = extra.abs()
+    limit = max_step * (1 - 1e-6)  # stay strictly inside the guard's limit despite rounding
+    room = (limit - task * torch.sign(extra)).clamp_min(0.0)
+    a = torch.where(e_abs > 1e-15, room / e_abs.clamp_min(1e-15), torch.full_like(e_abs, math.inf))
+    a = a.amin(-1, keepdim=True).clamp(0.0, 1.0)
+    return task + a * extra
+
+
+def make_controller(name: str, **options: Any) -> Controller:
+    """A registered controller by name, with its keyword options."""
+    import hintik.controllers  # noqa: F401  (registers the built-ins)
+
+    if name not in CONTROLLERS:
+        raise UnknownNameError("controller", name, list(CONTROLLERS))
+    cls = CONTROLLERS[name]
+    try:
+        return cls(**options)
+    except TypeError as exc:
+        raise ConfigError(f"controller {name!r}: {exc}") from None

@@ -1,0 +1,119 @@
+"""Batched geometry kernels: ray casting and segment distances.
+
+Used by the simulated sensor (ray casting, eq. 42 generalised to finite
+segments) and by the evaluation (clearance). Never by a controller.
+"""
+
+from __future__ import annotations
+
+import torch
+
+__all__ = ["cast_rays", "segment_distance", "point_segment_distance", "segments_intersect"]
+
+_EPS = 1e-12
+
+
+def _cross2(ax: torch.Tensor, ay: torch.Tensor, bx: torch.Tensor, by: torch.Tensor) -> torch.Tensor:
+    return ax * by - ay * bx
+
+
+def cast_rays(
+    origin: torch.Tensor,
+    direction: torch.Tensor,
+    walls: torch.Tensor,
+    wall_mask: torch.Tensor | None,
+    max_range: torch.Tensor | float,
+) -> torch.Tensor:
+    """Range along each ray to the nearest wall, in the wall plane.
+
+    Walls are segments in the x-y plane, extruded along z (vertical walls), so a
+    ray with a z component travels ``t_xy / |d_xy|`` to reach a wall seen at
+    planar distance ``t_xy``. The paper's eq. (42) intersects the ray with the
+    infinite line ``y = m x + c``; here the intersection must also lie within
+    the segment, and vertical walls need no special case.
+
+    Args:
+        origin: ``(B, 3)`` [m] ray origin.
+        direction: ``(B, R, 3)`` unit ray directions.
+        walls: ``(B, W, 2, 3)`` [m] wall end points (z ignored).
+        wall_mask: ``(B, W)`` bool, False for padding walls; ``None``: all valid.
+        max_range: ``(B,)`` or float [m] the sensor's maximum range.
+
+    Returns:
+        ``(B, R)`` [m] range, ``max_range`` where no wall is closer.
+    """
+    ox = origin[:, None, None, 0]
+    oy = origin[:, None, None, 1]
+    dx = direction[:, :, None, 0]
+    dy = direction[:, :, None, 1]
+    ax = walls[:, None, :, 0, 0]
+    ay = walls[:, None, :, 0, 1]
+    ex = walls[:, None, :, 1, 0] - ax
+    ey = walls[:, None, :, 1, 1] - ay
+    denom = _cross2(dx, dy, ex, ey)  # (B, R, W)
+    wx, wy = ax - ox, ay - oy
+    safe = torch.where(denom.abs() > _EPS, denom, torch.ones_like(denom))
+    t = _cross2(wx, wy, ex, ey) / safe  # along the ray (direction's full length)
+    u = _cross2(wx, wy, dx, dy) / safe  # along the wall, in [0, 1] on the segment
+    hit = (denom.abs() > _EPS) & (t >= 0) & (u >= 0) & (u <= 1)
+    if wall_mask is not None:
+        hit = hit & wall_mask[:, None, :]
+    inf = torch.full_like(t, float("inf"))
+    t = torch.where(hit, t, inf).amin(-1)
+    mr = torch.as_tensor(max_range, dtype=t.dtype, device=t.device)
+    if mr.ndim == 1:
+        mr = mr[:, None]
+    return torch.minimum(t, mr.expand_as(t))
+
+
+def point_segment_distance(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Distance from points ``p`` to segments ``[a, b]`` (broadcasting, last dim 3) [m]."""
+    ab = b - a
+    denom = (ab * ab).sum(-1).clamp_min(_EPS)
+    t = (((p - a) * ab).sum(-1) / denom).clamp(0.0, 1.0)
+    return torch.linalg.vector_norm(p - (a + t[..., None] * ab), dim=-1)
+
+
+def segment_distance(
+    p0: torch.Tensor, p1: torch.Tensor, q0: torch.Tensor, q1: torch.Tensor
+) -> torch.Tensor:
+    """Minimum distance between segments ``[p0, p1]`` and ``[q0, q1]`` (broadcasting, dim 3).
+
+    Exact for 3-D segments: the minimum over the segment pair is either at an
+    interior critical point (the two closest points of the supporting lines, when
+    both parameters fall in [0, 1]) or on the boundary, i.e. an end point of one
+    segment against the other segment. All five candidates are evaluated and the
+    smallest kept, which needs no case analysis for parallel or degenerate segments.
+    """
+    d1 = p1 - p0
+    d2 = q1 - q0
+    r = p0 - q0
+    a = (d1 * d1).sum(-1)
+    e = (d2 * d2).sum(-1)
+    b = (d1 * d2).sum(-1)
+    c = (d1 * r).sum(-1)
+    f = (d2 * r).sum(-1)
+    den = a * e - b * b
+    ok = den > 1e-12 * (a * e).clamp_min(_EPS)
+    safe = torch.where(ok, den, torch.ones_like(den))
+    s = (b * f - c * e) / safe
+    t = (a * f - b * c) / safe
+    inside = ok & (s >= 0) & (s <= 1) & (t >= 0) & (t <= 1)
+    interior = torch.linalg.vector_norm((p0 + s[..., None] * d1) - (q0 + t[..., None] * d2), dim=-1)
+    inf = torch.full_like(interior, float("inf"))
+    best = torch.where(inside, interior, inf)
+    for cand in (
+        point_segment_distance(p0, q0, q1),
+        point_segment_distance(p1, q0, q1),
+        point_segment_distance(q0, p0, p1),
+        point_segment_distance(q1, p0, p1),
+    ):
+        best = torch.minimum(best, cand)
+    return best
+
+
+def segments_intersect(
+    p0: torch.Tensor, p1: torch.Tensor, q0: torch.Tensor, q1: torch.Tensor, tol: float = 0.0
+) -> torch.Tensor:
+    """True where the segments touch (distance <= ``tol``) (broadcasting, dim 3)."""
+    return segment_distance(p0, p1, q0, q1) <= tol

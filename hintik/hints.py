@@ -1,0 +1,248 @@
+"""Hint generators: theta_h, an approximate collision-free configuration (section 3.1).
+
+Every generator sees only the controller's side of the world: the planned path
+(from the sensor), the arm's own kinematics, the diameter d_r and psi_j,max.
+
+* ``path`` (the default): follow-the-leader. The joints of the links inside the
+  space are placed on the planned path, from the desired end-effector position
+  backward, each at its link's length from the next; a link straddling the mouth
+  lies on the backward extension of the first segment. Links still outside keep
+  their current absolute angle, as the paper does for the joints the fuzzy
+  system gives no value for ("we substitute ... their previous values").
+* ``fuzzy-paper`` / ``fuzzy-tuned``: the Sugeno models of section 4.1 (see
+  :mod:`hintik.fuzzy`), with the paper's parameters or parameters fitted by gradient.
+
+A generator returns cone-relative or absolute *link* angles; the conversion to
+joint angles is common: for a planar revolute chain, turning joint j by delta
+turns every later link by ``s_j delta`` (``s_j`` the sign of the axis along z),
+so ``dtheta_j = s_j (da_j - da_{j-1})`` for the change ``da`` of absolute link angles.
+Hints are for planar arms (section 5); a spatial arm is rejected with a clear error.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import torch
+
+from hintik.errors import ConfigError, UnknownNameError
+from hintik.planner import Path, project
+
+__all__ = [
+    "HintContext",
+    "HintGenerator",
+    "HINTS",
+    "register_hint",
+    "make_hint",
+    "links_inside",
+    "link_angles",
+    "to_joint_hint",
+    "PathHint",
+    "wrap",
+]
+
+
+def wrap(a: torch.Tensor) -> torch.Tensor:
+    """Angles wrapped to (-pi, pi]."""
+    return torch.remainder(a + math.pi, 2 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class HintContext:
+    """What a hint generator may use.
+
+    Attributes:
+        theta: ``(B, n)`` [rad] current joint angles.
+        joints: ``(B, n + 1, 3)`` [m] joint positions (base of every link) and, last,
+            the end-effector: link j runs from ``joints[:, j]`` to ``joints[:, j + 1]``.
+        target: ``(B, 3)`` [m] p_d for the next step.
+        path: the planned path.
+        inside: ``(B, n)`` bool, links inside the space (r links outside: the first r False).
+        link_lengths: ``(n,)`` [m] a_j.
+        axis_sign: ``(n,)`` +1 / -1, the sign of each joint axis along z.
+        psi_max: ``(B, n)`` [rad] eq. (3).
+    """
+
+    theta: torch.Tensor
+    joints: torch.Tensor
+    target: torch.Tensor
+    path: Path
+    inside: torch.Tensor
+    link_lengths: torch.Tensor
+    axis_sign: torch.Tensor
+    psi_max: torch.Tensor
+
+
+def link_angles(joints: torch.Tensor) -> torch.Tensor:
+    """``(B, n + 1, 3)`` joint positions -> ``(B, n)`` [rad] absolute link angles in x-y."""
+    d = joints[:, 1:] - joints[:, :-1]
+    return torch.atan2(d[..., 1], d[..., 0])
+
+
+def to_joint_hint(ctx: HintContext, target_angles: torch.Tensor, use: torch.Tensor) -> torch.Tensor:
+    """Absolute link angles for the links in ``use`` -> a joint-space hint theta_h ``(B, n)``.
+
+    Links not in ``use`` keep their current absolute angle.
+    """
+    current = link_angles(ctx.joints)
+    da = torch.where(use, wrap(target_angles - current), torch.zeros_like(current))
+    prev = torch.cat([torch.zeros_like(da[:, :1]), da[:, :-1]], dim=1)
+    return ctx.theta + ctx.axis_sign * (da - prev)
+
+
+def links_inside(
+    path: Path, joints: torch.Tensor, previous: torch.Tensor | None, hysteresis: float
+) -> torch.Tensor:
+    """Which links are inside the space: those whose tip has passed the path's start.
+
+    A link counts as inside once its tip is ``hysteresis`` [m] past the mouth and stops
+    counting only when it is ``hysteresis`` back before it, so r does not flicker
+    while a joint crosses the mouth. Links are ordered: a link is inside only if every
+    later link is.
+
+    Args:
+        joints: ``(B, n + 1, 3)`` [m]; previous: ``(B, n)`` bool or None.
+
+    Returns:
+        ``(B, n)`` bool.
+    """
+    arc = project(path, joints[:, 1:]).arc  # (B, n): tips
+    if previous is None:
+        inside = arc > hysteresis
+    else:
+        inside = torch.where(previous, arc > -hysteresis, arc > hysteresis)
+    # monotone: inside_j requires inside_{j+1}
+    return torch.flip(torch.cummin(torch.flip(inside.int(), [1]), dim=1).values, [1]).bool()
+
+
+def place_behind(
+    path: Path, point: torch.Tensor, arc: torch.Tensor, length: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The point of the path behind ``point`` at Euclidean distance ``length``.
+
+    Searches every planned segment (the first extended backward past the mouth) for
+    the intersections of the path with the circle of radius ``length`` around ``point``
+    and keeps the one with the largest arc length below ``arc``.
+
+    Args:
+        point: ``(B, 3)`` [m] on the path at arc length ``arc`` ``(B,)``; length: ``(B,)`` [m].
+
+    Returns:
+        ``(q (B, 3), arc_q (B,))``; where none exists, q lies straight behind ``point``
+        along the first segment's direction.
+    """
+    S = path.lengths.shape[1]
+    v = path.vertices[:, :S]
+    d = path.dirs
+    L = path.lengths
+    w = v - point[:, None, :]
+    bw = (d * w).sum(-1)
+    disc = bw**2 - (w * w).sum(-1) + length[:, None] ** 2
+    ok = disc >= 0
+    sq = torch.sqrt(disc.clamp_min(0))
+    cum = torch.cumsum(L, dim=1) - L
+    idx = torch.arange(S, device=point.device)[None, :]
+    used = idx < path.count.clamp_min(1)[:, None]
+    lo = torch.where(idx == 0, torch.full_like(L, -math.inf), torch.zeros_like(L))
+    best_arc = torch.full_like(arc, -math.inf)
+    best_t = torch.zeros_like(arc)
+    best_k = torch.zeros_like(path.seg)
+    for t in (-bw - sq, -bw + sq):
+        a = cum + t
+        valid = ok & used & (t >= lo - 1e-12) & (t <= L + 1e-12) & (a < arc[:, None] - 1e-9)
+        a = torch.where(valid, a, torch.full_like(a, -math.inf))
+        m, k = a.max(-1)
+        better = m > best_arc
+        best_arc = torch.where(better, m, best_arc)
+        best_k = torch.where(better, k, best_k)
+        best_t = torch.where(better, t.gather(1, k[:, None])[:, 0], best_t)
+    found = torch.isfinite(best_arc)
+    ar = torch.arange(point.shape[0], device=point.device)
+    q = v[ar, best_k] + best_t[:, None] * d[ar, best_k]
+    fallback = point - length[:, None] * d[:, 0]
+    q = torch.where(found[:, None], q, fallback)
+    return q, torch.where(found, best_arc, arc - length)
+
+
+HINTS: dict[str, type[HintGenerator]] = {}
+
+
+def register_hint(cls: type[HintGenerator]) -> type[HintGenerator]:
+    """Class decorator adding a generator to :data:`HINTS` under ``cls.name``."""
+    HINTS[cls.name] = cls
+    return cls
+
+
+class HintGenerator(ABC):
+    """Base of the hint generators: implement :meth:`link_targets`."""
+
+    name: ClassVar[str] = ""
+
+    @abstractmethod
+    def link_targets(self, ctx: HintContext) -> torch.Tensor:
+        """``(B, n)`` [rad] absolute angles wanted for the links inside (others ignored)."""
+
+    def __call__(self, ctx: HintContext) -> torch.Tensor:
+        """theta_h ``(B, n)`` [rad]."""
+        return to_joint_hint(ctx, self.link_targets(ctx), ctx.inside)
+
+
+@register_hint
+class PathHint(HintGenerator):
+    """Follow-the-leader: joints of the links inside placed on the planned path.
+
+    A link that is about to enter is turned toward the entry direction gradually,
+    so the hint has no jump when the link's tip crosses the mouth: its weight rises
+    smoothly from 0, when the tip is ``approach * a_j`` before the mouth, to 1 at
+    the mouth (the links are placed on the first segment's backward extension
+    there). Further out, links keep their current angle.
+
+    Args:
+        approach: fraction of its length a_j before the mouth at which a link starts
+            turning toward the entry direction.
+    """
+
+    name = "path"
+
+    def __init__(self, approach: float = 0.5) -> None:
+        if not (math.isfinite(approach) and approach > 0):
+            raise ConfigError(f"path hint: approach must be positive, got {approach!r}")
+        self.approach = float(approach)
+
+    def __call__(self, ctx: HintContext) -> torch.Tensor:
+        arc = project(ctx.path, ctx.joints[:, 1:]).arc  # tips of the links
+        ramp = self.approach * ctx.link_lengths[None, :]
+        x = ((arc + ramp) / ramp).clamp(0.0, 1.0)
+        w = x * x * (3 - 2 * x)  # smoothstep: C1 in the tip's position
+        current = link_angles(ctx.joints)
+        target = current + w * wrap(self.link_targets(ctx) - current)
+        return to_joint_hint(ctx, target, torch.ones_like(ctx.inside))
+
+    def link_targets(self, ctx: HintContext) -> torch.Tensor:
+        n = ctx.theta.shape[1]
+        tip = ctx.target
+        tip_arc = ctx.path.travelled.clone()
+        out = []
+        for j in range(n - 1, -1, -1):
+            base, base_arc = place_behind(
+                ctx.path, tip, tip_arc, ctx.link_lengths[j].expand(tip.shape[0])
+            )
+            d = tip - base
+            out.append(torch.atan2(d[:, 1], d[:, 0]))
+            tip, tip_arc = base, base_arc
+        return torch.stack(out[::-1], dim=1)
+
+
+def make_hint(name: str, **options: Any) -> HintGenerator:
+    """A registered hint generator by name."""
+    import hintik.fuzzy_hints  # noqa: F401  (registers the fuzzy generators)
+
+    if name not in HINTS:
+        raise UnknownNameError("hint generator", name, list(HINTS))
+    try:
+        return HINTS[name](**options)
+    except TypeError as exc:
+        raise ConfigError(f"hint generator {name!r}: {exc}") from None

@@ -1,0 +1,300 @@
+"""The exploring sensor: a two-axis laser scan from the end-effector (section 2).
+
+The sensor turns gamma_y about Y_e, then sweeps gamma_z about Z_e (Fig. 1),
+and measures the range along each ray (eqs. 41-42). The heading of the next
+trajectory segment is the plane of maximum distance, then, in that plane, the
+bisector of the angular interval whose rays reach the maximum range.
+
+Decisions where the paper is silent (see ``docs/interpretation.md``):
+
+* **Several intervals at maximum range**: the one whose bisector is closest to
+  the current direction of travel (the smallest turn), ties to the widest.
+* **No ray at maximum range** (a dead end or a bend closer than the range): the
+  rays long enough to hold the next segment (``needed``: segment length plus
+  standoff, from the planner) form the intervals instead. The longest ray would
+  point into a corner of a closed end; the rays that can hold a segment are
+  centred on the way on. If no ray is that long there is no opening (``ok`` is
+  False) and the arm stops ``blocked``.
+* **Several planes** (spatial scans): the plane with the most rays at maximum
+  range, ties to the smallest ``|gamma_y|``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from hintik.errors import ConfigError
+from hintik.geometry import cast_rays
+
+__all__ = ["SensorConfig", "ExploringSensor", "Scan", "Heading", "scan_directions"]
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Settings of the exploring sensor.
+
+    Attributes:
+        max_range: [m] the laser's maximum range.
+        sweep: [rad] total sweep of gamma_z, centred on X_e.
+        step: [rad] angular step of gamma_z.
+        elevation: [rad] the gamma_y planes scanned; ``(0.0,)`` for a planar arm (section 5).
+        noise_std: [m] standard deviation of Gaussian range noise on returns (0: none).
+        min_opening: [m] the shortest range that counts as an opening when no ray
+            reaches ``max_range`` and the planner asks for no more.
+    """
+
+    max_range: float = 1.5
+    sweep: float = math.radians(120.0)
+    step: float = math.radians(1.0)
+    elevation: tuple[float, ...] = (0.0,)
+    noise_std: float = 0.0
+    min_opening: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("max_range", "sweep", "step"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"sensor.{name} must be a finite positive number, got {v!r}")
+        if self.sweep > 2 * math.pi:
+            raise ConfigError(f"sensor.sweep must be at most 2 pi rad, got {self.sweep}")
+        if not (math.isfinite(self.noise_std) and self.noise_std >= 0):
+            raise ConfigError(f"sensor.noise_std must be >= 0, got {self.noise_std}")
+        if not self.elevation:
+            raise ConfigError("sensor.elevation must hold at least one angle")
+
+    @property
+    def gamma_z(self) -> torch.Tensor:
+        """``(Nz,)`` [rad] the sweep angles, symmetric about 0."""
+        k = max(1, int(round(self.sweep / self.step)))
+        return torch.linspace(-self.sweep / 2, self.sweep / 2, k + 1, dtype=torch.float64)
+
+
+def scan_directions(gamma_y: torch.Tensor, gamma_z: torch.Tensor) -> torch.Tensor:
+    """Ray directions in the end-effector frame, eq. (1): u_s = R_z(g_z) R_y(g_y) [1, 0, 0].
+
+    Args:
+        gamma_y: ``(Ny,)`` [rad]; gamma_z: ``(Nz,)`` [rad].
+
+    Returns:
+        ``(Ny, Nz, 3)`` unit vectors.
+    """
+    gy = gamma_y[:, None]
+    gz = gamma_z[None, :]
+    return torch.stack(
+        [
+            torch.cos(gz) * torch.cos(gy),
+            torch.sin(gz) * torch.cos(gy),
+            (-torch.sin(gy)).expand_as(gz * gy),
+        ],
+        dim=-1,
+    )
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One scan of B sensors.
+
+    Attributes:
+        ranges: ``(B, Ny, Nz)`` [m].
+        directions: ``(B, Ny, Nz, 3)`` unit ray directions in base coordinates.
+        origin: ``(B, 3)`` [m] the end-effector position the scan was taken from.
+        gamma_y: ``(Ny,)`` [rad]; gamma_z: ``(Nz,)`` [rad].
+        max_range: [m].
+    """
+
+    ranges: torch.Tensor
+    directions: torch.Tensor
+    origin: torch.Tensor
+    gamma_y: torch.Tensor
+    gamma_z: torch.Tensor
+    max_range: float
+
+    @property
+    def points(self) -> torch.Tensor:
+        """``(B, Ny, Nz, 3)`` [m] the measured points (rays that hit nothing end at max range)."""
+        return self.origin[:, None, None, :] + self.ranges[..., None] * self.directions
+
+    @property
+    def hit(self) -> torch.Tensor:
+        """``(B, Ny, Nz)`` bool, True where the ray returned from a wall."""
+        return self.ranges < self.max_range * (1 - 1e-9)
+
+
+@dataclass(frozen=True)
+class Heading:
+    """The sensor's proposal for the next segment.
+
+    Attributes:
+        gamma_y, gamma_z: ``(B,)`` [rad] the angles of eq. (1) in the end-effector frame.
+        direction: ``(B, 3)`` unit u_s^b = R_0^e u_s in base coordinates (eq. 2).
+        opening: ``(B,)`` [m] the range along the chosen direction.
+        width: ``(B,)`` [rad] angular width of the chosen interval.
+        at_max: ``(B,)`` bool, True where the interval reached the maximum range.
+        ok: ``(B,)`` bool, False where there is no opening.
+    """
+
+    gamma_y: torch.Tensor
+    gamma_z: torch.Tensor
+    direction: torch.Tensor
+    opening: torch.Tensor
+    width: torch.Tensor
+    at_max: torch.Tensor
+    ok: torch.Tensor
+
+
+class ExploringSensor:
+    """A simulated exploring sensor at the end-effector.
+
+    Args:
+        config: sensor settings.
+        seed: seed of the range noise (used only when ``config.noise_std > 0``).
+    """
+
+    def __init__(self, config: SensorConfig | None = None, *, seed: int = 0) -> None:
+        self.config = config or SensorConfig()
+        self._seed = seed
+        self._gen: torch.Generator | None = None
+
+    def scan(
+        self,
+        origin: torch.Tensor,
+        rotation: torch.Tensor,
+        walls: torch.Tensor,
+        wall_mask: torch.Tensor | None = None,
+    ) -> Scan:
+        """Scan the walls from the end-effector (the simulator's side: it knows the walls).
+
+        Args:
+            origin: ``(B, 3)`` [m] end-effector position.
+            rotation: ``(B, 3, 3)`` end-effector orientation R_0^e.
+            walls: ``(B, W, 2, 3)`` [m]; wall_mask: ``(B, W)`` bool or None.
+        """
+        cfg = self.config
+        dt, dev = origin.dtype, origin.device
+        gy = torch.tensor(cfg.elevation, dtype=dt, device=dev)
+        gz = cfg.gamma_z.to(dtype=dt, device=dev)
+        local = scan_directions(gy, gz)  # (Ny, Nz, 3)
+        Ny, Nz = local.shape[:2]
+        dirs = torch.einsum("bij,yzj->byzi", rotation, local)  # (B, Ny, Nz, 3)
+        B = origin.shape[0]
+        flat = dirs.reshape(B, Ny * Nz, 3)
+        planar = torch.linalg.vector_norm(flat[..., :2], dim=-1).clamp_min(1e-12)
+        # cast_rays measures the full 3-D direction's parameter; walls are vertical, so the
+        # parameter is already the 3-D length along the (unit) ray.
+        r = cast_rays(origin, flat, walls, wall_mask, math.inf)
+        r = torch.where(planar > 1e-9, r, torch.full_like(r, math.inf))
+        ranges = torch.clamp(r, max=cfg.max_range).reshape(B, Ny, Nz)
+        if cfg.noise_std > 0:
+            if self._gen is None or self._gen.device != dev:
+                self._gen = torch.Generator(device=dev).manual_seed(self._seed)
+            noise = torch.randn(ranges.shape, generator=self._gen, dtype=dt, device=dev)
+            returned = ranges < cfg.max_range
+            noisy = (ranges + cfg.noise_std * noise).clamp(0.0, cfg.max_range * (1 - 1e-6))
+            ranges = torch.where(returned, noisy, ranges)
+        return Scan(
+            ranges=ranges,
+            directions=dirs,
+            origin=origin,
+            gamma_y=gy,
+            gamma_z=gz,
+            max_range=cfg.max_range,
+        )
+
+    def heading(
+        self,
+        scan: Scan,
+        rotation: torch.Tensor,
+        preferred: torch.Tensor | None = None,
+        needed: float | None = None,
+    ) -> Heading:
+        """The bisector heading of a scan (the controller's side: it sees only ranges).
+
+        Args:
+            scan: the scan.
+            rotation: ``(B, 3, 3)`` R_0^e at the time of the scan.
+            preferred: ``(B, 3)`` unit direction of travel in base coordinates, used to pick
+                among several intervals (default: X_e).
+            needed: [m] range a ray needs to count as open when none reaches the maximum
+                (default ``min_opening``).
+        """
+        cfg = self.config
+        R = scan.ranges
+        B, Ny, Nz = R.shape
+        dt, dev = R.dtype, R.device
+        at_max = R >= cfg.max_range * (1 - 1e-9)
+        need = max(cfg.min_opening, needed or 0.0)
+        any_max = at_max.reshape(B, -1).any(-1)
+        mask = torch.where(any_max[:, None, None], at_max, R >= need)
+        # plane: most rays in the mask, ties to the smallest |gamma_y|
+        count = mask.sum(-1).to(dt) - 1e-6 * scan.gamma_y.abs()[None, :]
+        iy = count.argmax(-1)  # (B,)
+        m = mask[torch.arange(B, device=dev), iy]  # (B, Nz)
+        rng = R[torch.arange(B, device=dev), iy]
+        gz = scan.gamma_z
+        if preferred is None:
+            pref = torch.zeros(B, dtype=dt, device=dev)
+        else:
+            local = torch.einsum("bji,bj->bi", rotation, preferred)  # R^T p
+            pref = torch.atan2(local[:, 1], local[:, 0])
+        first, last = _runs(m)  # (B, K) indices, -1 where no run
+        valid = first >= 0
+        f = first.clamp_min(0)
+        l_ = last.clamp_min(0)
+        bis = 0.5 * (gz[f] + gz[l_])  # (B, K)
+        width = gz[l_] - gz[f]
+        score = (bis - pref[:, None]).abs() - 1e-6 * width
+        score = torch.where(valid, score, torch.full_like(score, math.inf))
+        k = score.argmin(-1)
+        ar = torch.arange(B, device=dev)
+        g_z = bis[ar, k]
+        g_y = scan.gamma_y[iy]
+        w = width[ar, k]
+        # range along the bisector: interpolate between the two rays around it
+        pos = (g_z - gz[0]) / (gz[1] - gz[0]) if Nz > 1 else torch.zeros_like(g_z)
+        lo = pos.floor().long().clamp(0, Nz - 1)
+        hi = (lo + 1).clamp(max=Nz - 1)
+        opening = torch.minimum(rng[ar, lo], rng[ar, hi])
+        u_local = torch.stack(
+            [torch.cos(g_z) * torch.cos(g_y), torch.sin(g_z) * torch.cos(g_y), -torch.sin(g_y)],
+            dim=-1,
+        )
+        direction = torch.einsum("bij,bj->bi", rotation, u_local)
+        ok = valid.any(-1)
+        return Heading(
+            gamma_y=g_y,
+            gamma_z=g_z,
+            direction=direction,
+            opening=opening,
+            width=w,
+            at_max=any_max,
+            ok=ok,
+        )
+
+
+def _runs(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """First and last index of every run of True along the last dim.
+
+    Args:
+        mask: ``(B, N)`` bool.
+
+    Returns:
+        ``(first, last)``, each ``(B, K)`` with K = N // 2 + 1 slots; -1 for unused slots.
+    """
+    B, N = mask.shape
+    K = N // 2 + 1
+    prev = torch.zeros_like(mask)
+    prev[:, 1:] = mask[:, :-1]
+    start = mask & ~prev
+    rid = torch.cumsum(start.long(), dim=1) - 1  # run id at each True position
+    rid = torch.where(mask, rid, torch.full_like(rid, K))  # dump slot K
+    idx = torch.arange(N, device=mask.device).expand(B, N)
+    first = torch.full((B, K + 1), N, dtype=torch.long, device=mask.device)
+    last = torch.full((B, K + 1), -1, dtype=torch.long, device=mask.device)
+    first = first.scatter_reduce(1, rid, idx, reduce="amin")
+    last = last.scatter_reduce(1, rid, idx, reduce="amax")
+    first, last = first[:, :K], last[:, :K]
+    used = last >= 0
+    return torch.where(used, first, -torch.ones_like(first)), last

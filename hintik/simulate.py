@@ -1,0 +1,493 @@
+"""The closed loop of the paper's Fig. 3, batched over episodes.
+
+Per control step: (re)plan from a scan when a segment is done, advance p_d,
+compute the hint, ask the controller for a joint step, let the guard accept it
+or stop the episode ``blocked``, apply it, and let the evaluation (which knows
+the walls) stop an episode that touched a wall. Finished episodes stay in the
+batch, masked, so shapes never change.
+
+The guard decides from the arm's own model, the plan and d_r only:
+
+* ``reach``: p_d farther from the first joint than the arm can reach;
+* ``tracking``: the step would leave the end-effector more than ``tracking_tol`` from p_d;
+* ``joint_step``: a joint would move more than ``max_joint_step`` in one step;
+* ``joint_limit``: a joint would leave its limits;
+* ``cone`` (hint controllers): a link inside would leave its cone, generalised
+  from eq. (3): a link of length a_j pivoting on the path at psi_j,max reaches
+  ``d_r / 2`` from it, so the guard keeps every point of an inside link within
+  ``cone_margin * d_r / 2`` of the planned path;
+* ``no_opening`` / ``dead_end``: the scan shows no way on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+
+from hintik.arm import Arm
+from hintik.controllers.base import Controller, StepInput, damped_pinv, make_controller
+from hintik.errors import ConfigError, PoseError
+from hintik.hints import HintContext, HintGenerator, links_inside, make_hint
+from hintik.metrics import clearance, swept_clearance
+from hintik.planner import (
+    PlannerConfig,
+    advance,
+    append_segment,
+    new_path,
+    project,
+    psi_max,
+)
+from hintik.sensor import ExploringSensor, SensorConfig
+from hintik.space import Space, SpaceBatch
+
+if TYPE_CHECKING:
+    from hintik.result import Episode
+
+__all__ = ["RunConfig", "Rollout", "simulate", "STATUS", "REASONS"]
+
+STATUS = ("running", "reached", "blocked", "collided", "diverged", "max_steps")
+REASONS = ("", "reach", "tracking", "joint_step", "joint_limit", "cone", "no_opening", "dead_end")
+_RUN, _REACHED, _BLOCKED, _COLLIDED, _DIVERGED, _MAXSTEPS = range(6)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Settings of an episode (or a batch of them).
+
+    Attributes:
+        controller: registry name (``hintik.controllers.CONTROLLERS``).
+        controller_options: keyword options of the controller.
+        hint: hint generator name (``hintik.hints.HINTS``); used by hint controllers.
+        hint_options: keyword options of the hint generator.
+        sensor, planner: their settings.
+        max_steps: control steps at most (entrance included).
+        entrance: reconfigure toward the hint, holding the end-effector, before going in.
+        entrance_tol: [rad] the entrance ends when max |theta_h - theta| is below this.
+        entrance_steps: the entrance ends after this many steps at most.
+        max_joint_step: [rad] the guard's limit on one joint step.
+        tracking_tol: [m] the guard's limit on |p_d - p| after a step.
+        cone_margin: fraction of d_r / 2 an inside link may stray from the path (guard).
+        hysteresis: [m] of the inside/outside decision (r of the paper).
+        guard: apply the guard (``tracking``, ``joint_step``, ``joint_limit``, ``cone``);
+            ``False`` runs a controller as it is, ended only by reach, divergence,
+            collision or the step limit: how the paper's variants are measured.
+        seed: seed of the controller's initial weights and the sensor noise.
+    """
+
+    controller: str = "hint-nn"
+    controller_options: dict[str, Any] = field(default_factory=dict)
+    hint: str = "path"
+    hint_options: dict[str, Any] = field(default_factory=dict)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    max_steps: int = 2000
+    entrance: bool = True
+    entrance_tol: float = 1e-3
+    entrance_steps: int = 400
+    max_joint_step: float = math.radians(2.0)
+    tracking_tol: float = 1e-3
+    cone_margin: float = 0.9
+    hysteresis: float = 0.01
+    guard: bool = True
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.max_steps < 1:
+            raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
+        for name in ("max_joint_step", "tracking_tol", "cone_margin"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"{name} must be a finite positive number, got {v!r}")
+
+
+@dataclass
+class Rollout:
+    """The recorded batch. Arrays are ``(B, T + 1, ...)``; episode b is valid up to
+    ``length[b]`` (later rows repeat its last state).
+
+    Attributes:
+        theta: ``(B, T+1, n)`` [rad]; joints: ``(B, T+1, F, 3)`` [m]; target: ``(B, T+1, 3)`` [m].
+        hint: ``(B, T+1, n)`` [rad] theta_h (NaN where none was computed).
+        iters: ``(B, T+1)`` online iterations per step.
+        tracking: ``(B, T+1)`` bool, the end-effector was meant to be on p_d.
+        clearance: ``(B, T+1)`` [m] certified clearance of the motion into each step.
+        psi_ratio: ``(B, T+1, n)`` psi_j / psi_j,max for links inside (NaN outside).
+        status, reason: ``(B,)`` strings; length: ``(B,)`` steps run.
+        path_vertices: ``(B, S+1, 3)``, path_count: ``(B,)``; psi_e: ``(B,)`` [rad] (eq. 4).
+        travelled: ``(B,)`` [m] path length tracked.
+    """
+
+    arm: Arm
+    spaces: tuple[Space, ...]
+    config: RunConfig
+    theta: np.ndarray
+    joints: np.ndarray
+    target: np.ndarray
+    hint: np.ndarray
+    iters: np.ndarray
+    tracking: np.ndarray
+    clearance: np.ndarray
+    psi_ratio: np.ndarray
+    status: list[str]
+    reason: list[str]
+    length: np.ndarray
+    path_vertices: np.ndarray
+    path_count: np.ndarray
+    psi_e: np.ndarray
+    travelled: np.ndarray
+    hint_used: bool = True
+    wall_s: float = 0.0
+
+    @property
+    def batch(self) -> int:
+        return self.theta.shape[0]
+
+    def episode(self, b: int = 0) -> Episode:
+        """Episode ``b`` alone, cut to its own length."""
+        from hintik.result import Episode
+
+        return Episode.from_rollout(self, b)
+
+    def episodes(self) -> list[Episode]:
+        return [self.episode(b) for b in range(self.batch)]
+
+
+def _as_theta0(
+    arm: Arm, theta0: Any, batch: int | None, dtype: torch.dtype, device: torch.device
+) -> torch.Tensor:
+    t = torch.as_tensor(np.asarray(theta0, dtype=np.float64), dtype=dtype, device=device)
+    if t.ndim == 1:
+        t = t.unsqueeze(0)
+    if t.ndim != 2 or t.shape[1] != arm.dof:
+        raise PoseError(
+            f"theta0 must have {arm.dof} values (joints "
+            f"{', '.join(arm.joint_names)}), got shape {tuple(t.shape)}"
+        )
+    if not bool(torch.isfinite(t).all()):
+        raise PoseError("theta0 has a value that is not finite")
+    lo, hi = arm.limits(dtype, device)
+    bad = (t < lo) | (t > hi)
+    if bool(bad.any()):
+        j = int(torch.nonzero(bad)[0, 1])
+        v = math.degrees(float(t[bad][0]))
+        raise PoseError(
+            f"theta0: joint {arm.joint_names[j]!r} = {v:.3f}"
+            f" deg is outside its limits [{math.degrees(float(lo[j])):.3f}, "
+            f"{math.degrees(float(hi[j])):.3f}] deg"
+        )
+    if batch is not None and t.shape[0] == 1 and batch > 1:
+        t = t.expand(batch, -1)
+    return t.clone()
+
+
+def simulate(
+    arm: Arm,
+    space: Space | list[Space],
+    theta0: Any,
+    config: RunConfig | None = None,
+    *,
+    batch: int | None = None,
+    controller: Controller | None = None,
+    hint: HintGenerator | None = None,
+    device: str | torch.device = "cpu",
+    dtype: torch.dtype = torch.float64,
+    check_start: bool = True,
+) -> Rollout:
+    """Run episodes of the closed loop.
+
+    Args:
+        arm: the arm.
+        space: one space for all episodes or one per episode.
+        theta0: ``(n,)`` or ``(B, n)`` [rad] start poses.
+        config: run settings.
+        batch: number of episodes when ``theta0`` and ``space`` are shared.
+        controller, hint: instances overriding ``config.controller`` / ``config.hint``.
+        check_start: raise :class:`PoseError` if an arm starts touching a wall.
+
+    Returns:
+        A :class:`Rollout`.
+    """
+    import time
+
+    t_start = time.perf_counter()
+    cfg = config or RunConfig()
+    dev = torch.device(device)
+    if batch is None:
+        batch = len(space) if isinstance(space, list) else None
+    th = _as_theta0(arm, theta0, batch, dtype, dev)
+    B, n = th.shape
+    sb = SpaceBatch.build(space, B, dtype, dev)
+    walls, wmask, diam = sb.walls, sb.mask, sb.diameter
+    ctrl = controller or make_controller(cfg.controller, **cfg.controller_options)
+    hintgen = None
+    if ctrl.uses_hint:
+        if not arm.is_planar:
+            raise ConfigError(
+                f"controller {ctrl.name!r} uses hints, which need a planar arm; "
+                f"{arm.name} is spatial"
+            )
+        hintgen = hint or make_hint(cfg.hint, **cfg.hint_options)
+    m = arm.task_dims
+    ctrl.reset(
+        batch=B,
+        n=n,
+        m=m,
+        theta0=th,
+        seed=cfg.seed,
+        walls=(walls, wmask) if ctrl.needs_walls else None,
+    )
+    sensor = ExploringSensor(cfg.sensor, seed=cfg.seed)
+    pcfg = cfg.planner
+    jf = torch.tensor(arm.joint_frames + [arm.n_frames - 1], device=dev)
+    a_len = torch.tensor(arm.link_lengths, dtype=dtype, device=dev)
+    sign = torch.tensor(arm.axis_z_sign, dtype=dtype, device=dev)
+    radius = torch.tensor(arm.sweep_radius, dtype=dtype, device=dev)
+    lo, hi = arm.limits(dtype, dev)
+    pmax = psi_max(diam, a_len)  # (B, n)
+    reach = float(a_len.sum())
+    base = None
+
+    kin = arm.kinematics(th)
+    c0 = clearance(kin.points, walls, wmask)
+    if check_start and bool((c0 <= 0).any()):
+        b = int(torch.nonzero(c0 <= 0)[0])
+        raise PoseError(
+            f"the start pose of episode {b} already touches a wall of {sb.spaces[b].name!r}"
+        )
+    base = kin.points[:, jf[0]]
+
+    status = torch.zeros(B, dtype=torch.long, device=dev)
+    reason = torch.zeros(B, dtype=torch.long, device=dev)
+    length = torch.zeros(B, dtype=torch.long, device=dev)
+    path = new_path(B, pcfg.max_segments, kin.ee)
+    scan = sensor.scan(kin.ee, kin.rotation, walls, wmask)
+    needed = pcfg.segment_length + pcfg.standoff
+    head = sensor.heading(scan, kin.rotation, needed=needed)
+    path, fail = append_segment(
+        path, pcfg, head, scan, diam, torch.ones(B, dtype=torch.bool, device=dev)
+    )
+    status = torch.where(fail, torch.full_like(status, _BLOCKED), status)
+    reason = torch.where(fail, torch.full_like(reason, REASONS.index("no_opening")), reason)
+    xe = kin.rotation[:, :, 0]
+    psi_e = torch.arccos((path.dirs[:, 0] * xe).sum(-1).clamp(-1, 1))  # eq. (4)
+    entering = torch.full((B,), bool(cfg.entrance and ctrl.uses_hint), device=dev)
+    entrance_count = torch.zeros(B, dtype=torch.long, device=dev)
+    inside = None
+
+    nan_n = torch.full((B, n), math.nan, dtype=dtype, device=dev)
+    rec: dict[str, list[torch.Tensor]] = {
+        k: []
+        for k in ("theta", "joints", "target", "hint", "iters", "tracking", "clearance", "psi")
+    }
+
+    def record(
+        theta_h: torch.Tensor,
+        iters: torch.Tensor,
+        tracking: torch.Tensor,
+        clr: torch.Tensor,
+        psi_r: torch.Tensor,
+    ) -> None:
+        rec["theta"].append(th)
+        rec["joints"].append(kin.points)
+        rec["target"].append(path.target)
+        rec["hint"].append(theta_h)
+        rec["iters"].append(iters)
+        rec["tracking"].append(tracking)
+        rec["clearance"].append(clr)
+        rec["psi"].append(psi_r)
+
+    def psi_ratio(joints: torch.Tensor, ins: torch.Tensor) -> torch.Tensor:
+        tips = joints[:, 1:]
+        pr = project(path, tips)
+        seg_dir = path.dirs.gather(1, pr.seg[..., None].expand(B, n, 3))
+        v = joints[:, 1:] - joints[:, :-1]
+        cosang = (v * seg_dir).sum(-1) / torch.linalg.vector_norm(v, dim=-1).clamp_min(1e-12)
+        psi = torch.arccos(cosang.clamp(-1, 1))
+        return torch.where(ins, psi / pmax, torch.full_like(psi, math.nan))
+
+    zeros_l = torch.zeros(B, dtype=torch.long, device=dev)
+    record(
+        nan_n,
+        zeros_l,
+        torch.zeros(B, dtype=torch.bool, device=dev),
+        c0,
+        torch.full((B, n), math.nan, dtype=dtype, device=dev),
+    )
+    samples = torch.linspace(0, 1, 9, dtype=dtype, device=dev)
+
+    for _step in range(cfg.max_steps):
+        active = status == _RUN
+        if not bool(active.any()):
+            break
+        joints = kin.points[:, jf]  # (B, n+1, 3)
+        # ---- plan: a new segment where the last one is done (tracking phase only)
+        need = active & ~entering & path.segment_done
+        if bool(need.any()):
+            scan = sensor.scan(kin.ee, kin.rotation, walls, wmask)
+            head = sensor.heading(scan, kin.rotation, preferred=path.current_dir, needed=needed)
+            path, fail = append_segment(path, pcfg, head, scan, diam, need)
+            fail = fail & need
+            # no way on seen from inside the space: a dead end (the first scan's failure,
+            # at the mouth, is 'no_opening')
+            status = torch.where(fail, torch.full_like(status, _BLOCKED), status)
+            reason = torch.where(fail, torch.full_like(reason, REASONS.index("dead_end")), reason)
+            active = status == _RUN
+        # ---- advance p_d
+        go = active & ~entering
+        path = advance(path, pcfg, go)
+        target = path.target
+        far = active & (torch.linalg.vector_norm(target - base, dim=-1) > reach * (1 - 1e-9))
+        # ---- hint
+        inside = links_inside(path, joints, inside, cfg.hysteresis)
+        theta_h = nan_n
+        dth_h = None
+        if hintgen is not None:
+            ctx = HintContext(
+                theta=th,
+                joints=joints,
+                target=target,
+                path=path,
+                inside=inside,
+                link_lengths=a_len,
+                axis_sign=sign,
+                psi_max=pmax,
+            )
+            theta_h = hintgen(ctx)
+            dth_h = theta_h - th
+        # ---- controller
+        dp = (target - kin.ee)[:, :m]
+        J = kin.jacobian[:, :m]
+        out = ctrl.step(
+            StepInput(
+                theta=th,
+                jacobian=J,
+                dp=dp,
+                dtheta_h=dth_h,
+                points=kin.points,
+                active=active & ~far,
+                max_step=cfg.max_joint_step,
+            )
+        )
+        dth = torch.where(active[:, None], out.dtheta, torch.zeros_like(out.dtheta))
+        # ---- guard
+        finite = torch.isfinite(dth).all(-1) & ~out.diverged
+        dth = torch.where(finite[:, None], dth, torch.zeros_like(dth))
+        cand = th + dth
+        kin_c = arm.kinematics(cand)
+        err = torch.linalg.vector_norm(target - kin_c.ee, dim=-1)
+        big = dth.abs().amax(-1) > cfg.max_joint_step
+        # a step too big because the task alone needs it: the end of the reach (near a
+        # singular configuration), told apart from a controller's own large step
+        task_only = (damped_pinv(J) @ dp[..., None])[..., 0]
+        far = far | (big & (task_only.abs().amax(-1) > cfg.max_joint_step))
+        out_lim = ((cand < lo) | (cand > hi)).any(-1)
+        track_bad = err > cfg.tracking_tol
+        cone_bad = torch.zeros_like(big)
+        if ctrl.guarded and cfg.guard:
+            jc = kin_c.points[:, jf]
+            ins_c = links_inside(path, jc, inside, cfg.hysteresis)
+            pts = (
+                jc[:, :-1, None]
+                + samples[None, None, :, None] * (jc[:, 1:] - jc[:, :-1])[:, :, None]
+            )
+            pr = project(path, pts.reshape(B, -1, 3))
+            # only the part of a link past the mouth is in the space
+            dist = torch.where(pr.arc > 0, pr.dist, torch.zeros_like(pr.dist))
+            dist = dist.reshape(B, n, -1).amax(-1)
+            lim = cfg.cone_margin * diam[:, None] / 2
+            cone_bad = (ins_c & (dist > lim)).any(-1)
+        if not cfg.guard:
+            big = out_lim = track_bad = cone_bad = torch.zeros_like(big)
+        why = torch.zeros_like(reason)
+        for code, cond in (
+            (REASONS.index("cone"), cone_bad),
+            (REASONS.index("tracking"), track_bad),
+            (REASONS.index("joint_limit"), out_lim),
+            (REASONS.index("joint_step"), big),
+            (REASONS.index("reach"), far),
+        ):
+            why = torch.where(cond, torch.full_like(why, code), why)
+        blocked = active & finite & (why > 0)
+        diverged = active & ~finite
+        ok = active & finite & (why == 0)
+        status = torch.where(blocked, torch.full_like(status, _BLOCKED), status)
+        reason = torch.where(blocked, why, reason)
+        status = torch.where(diverged, torch.full_like(status, _DIVERGED), status)
+        # ---- apply, then the evaluation's collision check of the motion
+        new_th = torch.where(ok[:, None], cand, th)
+        c_b = clearance(kin_c.points, walls, wmask)
+        c_prev = clearance(kin.points, walls, wmask)
+        clr = torch.where(
+            ok, swept_clearance(arm.fk, th, cand, c_prev, c_b, radius, walls, wmask), c_prev
+        )
+        hit = ok & (clr <= 0)
+        status = torch.where(hit, torch.full_like(status, _COLLIDED), status)
+        th = new_th
+        kin = _select_kin(ok, kin_c, kin)
+        length = length + ok.long()
+        # ---- entrance / depth bookkeeping
+        if bool(entering.any()):
+            entrance_count = entrance_count + entering.long()
+            settled = (dth_h.abs().amax(-1) < cfg.entrance_tol) if dth_h is not None else entering
+            entering = entering & ~(settled | (entrance_count >= cfg.entrance_steps))
+        reached = (status == _RUN) & (path.travelled >= pcfg.depth - 1e-12)
+        status = torch.where(reached, torch.full_like(status, _REACHED), status)
+        record(
+            theta_h,
+            torch.where(active, out.iters, zeros_l),
+            active & ~entering & ok,
+            clr,
+            psi_ratio(kin.points[:, jf], inside),
+        )
+    status = torch.where(status == _RUN, torch.full_like(status, _MAXSTEPS), status)
+
+    def stack(key: str) -> np.ndarray:
+        return torch.stack(rec[key], dim=1).detach().cpu().numpy()
+
+    return Rollout(
+        arm=arm,
+        spaces=sb.spaces,
+        config=cfg,
+        theta=stack("theta"),
+        joints=stack("joints"),
+        target=stack("target"),
+        hint=stack("hint"),
+        iters=stack("iters"),
+        tracking=stack("tracking"),
+        clearance=stack("clearance"),
+        psi_ratio=stack("psi"),
+        status=[STATUS[int(s)] for s in status],
+        reason=[REASONS[int(r)] for r in reason],
+        length=length.cpu().numpy(),
+        path_vertices=_path_points(path),
+        path_count=path.count.cpu().numpy(),
+        psi_e=psi_e.cpu().numpy(),
+        travelled=path.travelled.cpu().numpy(),
+        hint_used=hintgen is not None,
+        wall_s=time.perf_counter() - t_start,
+    )
+
+
+def _path_points(path) -> np.ndarray:
+    ar = torch.arange(path.batch)
+    S = path.lengths.shape[1]
+    v = path.vertices.clone()
+    k = path.count.clamp(max=S)
+    last = (k - 1).clamp_min(0)
+    end = path.vertices[ar, last] + path.lengths[ar, last, None] * path.dirs[ar, last]
+    v[ar, k] = end
+    return v.cpu().numpy()
+
+
+def _select_kin(mask: torch.Tensor, a, b):
+    from hintik.arm import Kinematics
+
+    return Kinematics(
+        points=torch.where(mask[:, None, None], a.points, b.points),
+        jacobian=torch.where(mask[:, None, None], a.jacobian, b.jacobian),
+        rotation=torch.where(mask[:, None, None], a.rotation, b.rotation),
+    )

@@ -1,0 +1,312 @@
+"""Enclosed spaces: wall segments, a diameter, and a tube builder (section 5).
+
+The JSON format (more keys may be present and are ignored)::
+
+    {"name": "bend45", "diameter": 1.0, "walls": [[[x, y], [x, y]], ...],
+     "centerline": [[x, y], ...]}            # optional, written by the tube builder
+
+Walls are segments in the x-y plane (a planar arm lives in z = 0); 3-D points
+are accepted and their z is kept. ``centerline`` is used only by the evaluation
+(depth along the tube); a controller never sees a ``Space``, only its sensor does.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from hintik.errors import OutputError, SpaceError
+
+__all__ = ["Space", "SpaceBatch", "tube", "turtle_centerline", "bundled_spaces", "resolve_space"]
+
+
+def _spaces_dir() -> Path:
+    return Path(str(resources.files("hintik"))) / "data" / "spaces"
+
+
+def bundled_spaces() -> list[str]:
+    """Names of the bundled spaces (the paper's scenarios and the suite)."""
+    return sorted(p.stem for p in _spaces_dir().glob("*.json"))
+
+
+def resolve_space(space: str | Path) -> Path:
+    """A bundled space's name or a path to a space file -> the file's path."""
+    p = Path(space)
+    if p.suffix.lower() == ".json" or p.exists() or len(p.parts) > 1:
+        if not p.is_file():
+            raise SpaceError(f"{p}: no such space file")
+        return p
+    candidate = _spaces_dir() / f"{space}.json"
+    if candidate.is_file():
+        return candidate
+    raise SpaceError(
+        f"unknown space {str(space)!r}: not a file and not a bundled space "
+        f"(`hintik list` shows the {len(bundled_spaces())} bundled spaces)"
+    )
+
+
+def _points(value: Any, where: str, what: str, min_points: int) -> np.ndarray:
+    if not isinstance(value, list) or len(value) < min_points:
+        raise SpaceError(f"{where}: {what} must be a list of at least {min_points} points")
+    out = np.zeros((len(value), 3))
+    for i, pt in enumerate(value):
+        if (
+            not isinstance(pt, list)
+            or len(pt) not in (2, 3)
+            or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in pt)
+        ):
+            raise SpaceError(f"{where}: {what}[{i}] must be a 2-D or 3-D point [x, y(, z)]")
+        out[i, : len(pt)] = pt
+        if not np.all(np.isfinite(out[i])):
+            raise SpaceError(f"{where}: {what}[{i}] is not finite")
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Space:
+    """An enclosed space known to the simulator and the evaluation, never to a controller.
+
+    Attributes:
+        name: a label.
+        diameter: d_r of eq. (3) [m].
+        walls: ``(W, 2, 3)`` [m] wall segments.
+        centerline: ``(P, 3)`` [m] the tube's axis from its mouth, or ``None``.
+        extra: the file's other keys, kept for round trips.
+    """
+
+    name: str
+    diameter: float
+    walls: np.ndarray
+    centerline: np.ndarray | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    # -------------------------------------------------------------- I/O
+    @classmethod
+    def from_dict(cls, data: Any, where: str = "<space>") -> Space:
+        """Validate a decoded JSON object; raises :class:`SpaceError` naming the field."""
+        if not isinstance(data, dict):
+            raise SpaceError(f"{where}: a space must be a JSON object")
+        if "walls" not in data:
+            raise SpaceError(f"{where}: missing field 'walls'")
+        if "diameter" not in data:
+            raise SpaceError(f"{where}: missing field 'diameter'")
+        d = data["diameter"]
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
+            raise SpaceError(f"{where}: 'diameter' must be a finite positive number [m], got {d!r}")
+        raw = data["walls"]
+        if not isinstance(raw, list) or not raw:
+            raise SpaceError(f"{where}: 'walls' must be a non-empty list of [[x, y], [x, y]] pairs")
+        walls = np.zeros((len(raw), 2, 3))
+        for i, w in enumerate(raw):
+            if not isinstance(w, list) or len(w) != 2:
+                raise SpaceError(f"{where}: walls[{i}] must be a pair of points [[x, y], [x, y]]")
+            walls[i] = _points(w, where, f"walls[{i}]", 2)
+            if np.linalg.norm(walls[i, 1] - walls[i, 0]) <= 1e-12:
+                raise SpaceError(f"{where}: walls[{i}] has zero length")
+        centerline = None
+        if "centerline" in data and data["centerline"] is not None:
+            centerline = _points(data["centerline"], where, "centerline", 2)
+        name = data.get("name", Path(where).stem)
+        if not isinstance(name, str):
+            raise SpaceError(f"{where}: 'name' must be a string")
+        extra = {
+            k: v for k, v in data.items() if k not in ("name", "diameter", "walls", "centerline")
+        }
+        return cls(name=name, diameter=float(d), walls=walls, centerline=centerline, extra=extra)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Space:
+        """Load a space file, or a bundled space by name (``"bend45"``)."""
+        p = resolve_space(path)
+        try:
+            text = p.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise SpaceError(f"{p}: cannot read ({exc})") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise SpaceError(f"{p}: not JSON ({exc.msg}, line {exc.lineno})") from None
+        return cls.from_dict(data, str(p))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object of the file format (2-D points where z = 0)."""
+
+        def pts(a: np.ndarray) -> list:
+            planar = bool(np.all(a[..., 2] == 0))
+            return np.round(a[..., :2] if planar else a, 12).tolist()
+
+        out: dict[str, Any] = {
+            "name": self.name,
+            "diameter": self.diameter,
+            "walls": pts(self.walls),
+        }
+        if self.centerline is not None:
+            out["centerline"] = pts(self.centerline)
+        out.update(self.extra)
+        return out
+
+    def save(self, path: str | Path) -> Path:
+        """Write the space as JSON; raises :class:`OutputError` if it cannot."""
+        p = Path(path)
+        try:
+            p.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+        except OSError as exc:
+            raise OutputError(f"{p}: cannot write ({exc.strerror})") from None
+        return p
+
+    # -------------------------------------------------------------- geometry
+    def walls_tensor(
+        self, dtype: torch.dtype = torch.float64, device: torch.device | str | None = None
+    ) -> torch.Tensor:
+        """``(W, 2, 3)`` [m] walls as a tensor."""
+        return torch.as_tensor(self.walls, dtype=dtype, device=device)
+
+    def depth_along(self, points: np.ndarray) -> np.ndarray:
+        """Arc length [m] along the centerline of the projection of ``points`` ``(..., 3)``.
+
+        Points before the mouth get a negative depth (projection on the first
+        segment's backward extension). Needs ``centerline``.
+        """
+        if self.centerline is None:
+            raise SpaceError(f"space {self.name!r} has no centerline")
+        c = self.centerline
+        seg = np.diff(c, axis=0)
+        L = np.linalg.norm(seg, axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(L)])
+        p = np.asarray(points)[..., None, :]
+        t = ((p - c[:-1]) * seg).sum(-1) / np.maximum(L**2, 1e-24)
+        t_lo = np.where(np.arange(len(L)) == 0, -np.inf, 0.0)
+        t_hi = np.where(np.arange(len(L)) == len(L) - 1, np.inf, 1.0)
+        tc = np.clip(t, t_lo, t_hi)
+        dist = np.linalg.norm(p - (c[:-1] + tc[..., None] * seg), axis=-1)
+        k = dist.argmin(-1)
+        tk = np.take_along_axis(tc, k[..., None], -1)[..., 0]
+        return cum[k] + tk * L[k]
+
+
+def turtle_centerline(
+    start: Sequence[float], heading_deg: float, moves: Sequence[tuple[float, float]]
+) -> np.ndarray:
+    """A polyline from turtle moves: each ``(turn [deg], length [m])`` turns, then goes.
+
+    Returns ``(P, 3)`` [m] points, the start first.
+    """
+    p = np.array([start[0], start[1], 0.0])
+    h = math.radians(heading_deg)
+    pts = [p.copy()]
+    for turn, length in moves:
+        h += math.radians(turn)
+        p = p + length * np.array([math.cos(h), math.sin(h), 0.0])
+        pts.append(p.copy())
+    return np.stack(pts)
+
+
+def tube(
+    centerline: np.ndarray | Sequence[Sequence[float]],
+    diameter: float,
+    *,
+    cap_end: bool = False,
+    name: str = "tube",
+    extra: dict[str, Any] | None = None,
+) -> Space:
+    """A tube of constant diameter around a centerline polyline, open at its first point.
+
+    Each wall is offset by ``diameter / 2`` with mitred corners: at a vertex
+    where the axis turns by ``beta`` the offset point lies on the bisector at
+    ``(diameter / 2) / cos(beta / 2)``, so both adjacent wall segments stay
+    exactly ``diameter / 2`` from their axis segment.
+
+    Args:
+        centerline: ``(P, 2|3)`` [m] axis points from the mouth inward.
+        diameter: [m].
+        cap_end: close the far end with a wall (a dead end).
+    """
+    c = np.asarray(centerline, dtype=np.float64)
+    if c.ndim != 2 or c.shape[0] < 2 or c.shape[1] not in (2, 3):
+        raise SpaceError("tube: centerline must be (P >= 2, 2 or 3) points")
+    if c.shape[1] == 2:
+        c = np.concatenate([c, np.zeros((len(c), 1))], axis=1)
+    if not (math.isfinite(diameter) and diameter > 0):
+        raise SpaceError(f"tube: diameter must be finite and positive, got {diameter}")
+    seg = np.diff(c, axis=0)
+    L = np.linalg.norm(seg[:, :2], axis=1)
+    if np.any(L <= 1e-12):
+        raise SpaceError("tube: centerline has a zero-length segment")
+    u = seg / L[:, None]
+    nrm = np.stack([-u[:, 1], u[:, 0], np.zeros(len(u))], axis=1)  # left normal
+    r = diameter / 2.0
+    offs = np.zeros_like(c)
+    offs[0] = nrm[0] * r
+    offs[-1] = nrm[-1] * r
+    for k in range(1, len(c) - 1):
+        m = nrm[k - 1] + nrm[k]
+        cos_half = np.linalg.norm(m) / 2.0
+        if cos_half < 0.1:
+            raise SpaceError(f"tube: the centerline turns back on itself at point {k}")
+        offs[k] = m / np.linalg.norm(m) * (r / cos_half)
+    left, right = c + offs, c - offs
+    walls = [np.stack([left[k], left[k + 1]]) for k in range(len(c) - 1)]
+    walls += [np.stack([right[k], right[k + 1]]) for k in range(len(c) - 1)]
+    if cap_end:
+        walls.append(np.stack([left[-1], right[-1]]))
+    return Space(
+        name=name,
+        diameter=float(diameter),
+        walls=np.stack(walls),
+        centerline=c,
+        extra=dict(extra or {}),
+    )
+
+
+@dataclass(frozen=True)
+class SpaceBatch:
+    """Walls of B spaces padded to a common count, as tensors.
+
+    Attributes:
+        walls: ``(B, W, 2, 3)`` [m]; padding rows repeat a valid wall and are masked.
+        mask: ``(B, W)`` bool, True for real walls.
+        diameter: ``(B,)`` [m].
+        spaces: the B ``Space`` objects.
+    """
+
+    walls: torch.Tensor
+    mask: torch.Tensor
+    diameter: torch.Tensor
+    spaces: tuple[Space, ...]
+
+    @classmethod
+    def build(
+        cls,
+        spaces: Space | Sequence[Space],
+        batch: int,
+        dtype: torch.dtype = torch.float64,
+        device: torch.device | str | None = None,
+    ) -> SpaceBatch:
+        """One space for every episode, or one per episode (``len(spaces) == batch``)."""
+        if isinstance(spaces, Space):
+            spaces = [spaces] * batch
+        spaces = tuple(spaces)
+        if len(spaces) != batch:
+            raise SpaceError(f"got {len(spaces)} spaces for a batch of {batch}")
+        W = max(len(s.walls) for s in spaces)
+        walls = np.zeros((batch, W, 2, 3))
+        mask = np.zeros((batch, W), dtype=bool)
+        for b, s in enumerate(spaces):
+            k = len(s.walls)
+            walls[b, :k] = s.walls
+            walls[b, k:] = s.walls[0]
+            mask[b, :k] = True
+        return cls(
+            walls=torch.as_tensor(walls, dtype=dtype, device=device),
+            mask=torch.as_tensor(mask, device=device),
+            diameter=torch.tensor([s.diameter for s in spaces], dtype=dtype, device=device),
+            spaces=spaces,
+        )
