@@ -17,6 +17,9 @@ from hintik.errors import HintikError, OutputError, PoseError
 
 __all__ = ["main"]
 
+#: modules with an ``add_commands(subparsers)`` adding their subcommands
+_COMMAND_MODULES = ("hintik.bench", "hintik.sweep_cli")
+
 
 def _theta0(text: str, n: int) -> list[float]:
     parts = [p.strip() for p in text.split(",")]
@@ -164,6 +167,13 @@ def _parser() -> argparse.ArgumentParser:
     q.add_argument("--quick", action="store_true", help="a faster, smaller example 3.2")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=_cmd_reproduce)
+
+    import importlib
+    import importlib.util
+
+    for mod in _COMMAND_MODULES:  # subcommands that live beside the code they drive
+        if importlib.util.find_spec(mod) is not None:
+            importlib.import_module(mod).add_commands(sub)
 
     ls = sub.add_parser("list", help="bundled robots and spaces, controllers, hints")
     ls.add_argument("--json", action="store_true")
