@@ -321,7 +321,10 @@ class HintNetwork(nn.Module):
         n: number of joints.
         config: settings; ``None`` gives ``NetworkConfig()`` (hint variant).
         seed: seed of the generator that draws the initial weights ``U[-s, s]``
-            (section 5), used when ``generator`` is None.
+            (section 5), used when ``generator`` is None. A sequence of B seeds gives
+            every episode its own generator, so episode b's weights equal those of a
+            B = 1 network with ``seed=seeds[b]`` (a sweep batch equals its episodes run
+            one by one).
         generator: a CPU ``torch.Generator`` to draw the weights from instead.
         dtype: dtype of weights and computations (default float64).
         device: device of the weights (default CPU).
@@ -346,7 +349,7 @@ class HintNetwork(nn.Module):
         n: int,
         config: NetworkConfig | None = None,
         *,
-        seed: int = 0,
+        seed: int | Sequence[int] = 0,
         generator: torch.Generator | None = None,
         dtype: torch.dtype = torch.float64,
         device: torch.device | str | None = None,
@@ -361,16 +364,31 @@ class HintNetwork(nn.Module):
         self.config = config
         self.batch, self.m, self.n = batch, m, n
         l1, l2 = config.hidden
-        if generator is None:
-            generator = torch.Generator().manual_seed(seed)
         s = config.init_scale
+        shapes = ((1 + m + n, l1), (1 + l1, l2), (1 + l2, n))
+        if generator is None and not isinstance(seed, int):
+            seeds = [int(x) for x in seed]
+            if len(seeds) != batch:
+                raise ConfigError(f"HintNetwork: got {len(seeds)} seeds for a batch of {batch}")
+            # one generator per episode (a loop at construction only, not in the rollout)
+            per = [self._draw(torch.Generator().manual_seed(k), 1, shapes, s) for k in seeds]
+            U, V, W = (torch.cat([p[i] for p in per]) for i in range(3))
+        else:
+            if generator is None:
+                generator = torch.Generator().manual_seed(int(seed))  # type: ignore[arg-type]
+            U, V, W = self._draw(generator, batch, shapes, s)
+        self._set_state(*(w.to(dtype=dtype, device=device) for w in (U, V, W)))
 
-        def draw(*shape: int) -> Tensor:
-            # Drawn on CPU in float64 so the weights do not depend on dtype or device.
-            w = torch.rand(*shape, generator=generator, dtype=torch.float64) * (2 * s) - s
-            return w.to(dtype=dtype, device=device)
-
-        self._set_state(draw(batch, 1 + m + n, l1), draw(batch, 1 + l1, l2), draw(batch, 1 + l2, n))
+    @staticmethod
+    def _draw(
+        generator: torch.Generator, batch: int, shapes: tuple[tuple[int, int], ...], s: float
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        # Drawn on CPU in float64 so the weights do not depend on dtype or device.
+        out = [
+            torch.rand(batch, *sh, generator=generator, dtype=torch.float64) * (2 * s) - s
+            for sh in shapes
+        ]
+        return out[0], out[1], out[2]
 
     # ------------------------------------------------------------------ state
     def _set_state(self, U: Tensor, V: Tensor, W: Tensor) -> None:

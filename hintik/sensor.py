@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 
@@ -148,15 +149,19 @@ class Heading:
 class ExploringSensor:
     """A simulated exploring sensor at the end-effector.
 
+    Range noise is counter-based: the noise of ray r in episode b's k-th scan is a
+    hash of (seed_b, k, r), so an episode sees the same noise alone or in any batch.
+
     Args:
         config: sensor settings.
-        seed: seed of the range noise (used only when ``config.noise_std > 0``).
+        seed: seed of the range noise, one for all episodes or ``(B,)`` per episode
+            (used only when ``config.noise_std > 0``).
     """
 
-    def __init__(self, config: SensorConfig | None = None, *, seed: int = 0) -> None:
+    def __init__(self, config: SensorConfig | None = None, *, seed: int | Any = 0) -> None:
         self.config = config or SensorConfig()
         self._seed = seed
-        self._gen: torch.Generator | None = None
+        self._count: torch.Tensor | None = None
 
     def scan(
         self,
@@ -164,6 +169,7 @@ class ExploringSensor:
         rotation: torch.Tensor,
         walls: torch.Tensor,
         wall_mask: torch.Tensor | None = None,
+        used: torch.Tensor | None = None,
     ) -> Scan:
         """Scan the walls from the end-effector (the simulator's side: it knows the walls).
 
@@ -171,6 +177,8 @@ class ExploringSensor:
             origin: ``(B, 3)`` [m] end-effector position.
             rotation: ``(B, 3, 3)`` end-effector orientation R_0^e.
             walls: ``(B, W, 2, 3)`` [m]; wall_mask: ``(B, W)`` bool or None.
+            used: ``(B,)`` bool, the episodes whose scan is used (their scan counter
+                advances); default all.
         """
         cfg = self.config
         dt, dev = origin.dtype, origin.device
@@ -188,9 +196,14 @@ class ExploringSensor:
         r = torch.where(planar > 1e-9, r, torch.full_like(r, math.inf))
         ranges = torch.clamp(r, max=cfg.max_range).reshape(B, Ny, Nz)
         if cfg.noise_std > 0:
-            if self._gen is None or self._gen.device != dev:
-                self._gen = torch.Generator(device=dev).manual_seed(self._seed)
-            noise = torch.randn(ranges.shape, generator=self._gen, dtype=dt, device=dev)
+            seed = torch.as_tensor(self._seed, dtype=torch.int64, device=dev).reshape(-1)
+            seed = seed.expand(B) if seed.numel() == 1 else seed
+            if self._count is None or self._count.shape[0] != B:
+                self._count = torch.zeros(B, dtype=torch.int64, device=dev)
+            ray = torch.arange(Ny * Nz, dtype=torch.int64, device=dev).reshape(1, Ny, Nz)
+            key = (seed * 1_000_003 + self._count)[:, None, None] * 65_537 + ray
+            noise = _gaussian(key).to(dt)
+            self._count = self._count + (1 if used is None else used.long())
             returned = ranges < cfg.max_range
             noisy = (ranges + cfg.noise_std * noise).clamp(0.0, cfg.max_range * (1 - 1e-6))
             ranges = torch.where(returned, noisy, ranges)
@@ -272,6 +285,22 @@ class ExploringSensor:
             at_max=any_max,
             ok=ok,
         )
+
+
+def _mix(x: torch.Tensor) -> torch.Tensor:
+    """splitmix64 finaliser on int64 (wrapping arithmetic): a counter -> 64 random bits."""
+    # the constants as signed int64; >> is arithmetic on int64, so mask to a logical shift
+    x = x + (0x9E3779B97F4A7C15 - (1 << 64))
+    x = (x ^ ((x >> 30) & ((1 << 34) - 1))) * (0xBF58476D1CE4E5B9 - (1 << 64))
+    x = (x ^ ((x >> 27) & ((1 << 37) - 1))) * (0x94D049BB133111EB - (1 << 64))
+    return x ^ ((x >> 31) & ((1 << 33) - 1))
+
+
+def _gaussian(key: torch.Tensor) -> torch.Tensor:
+    """Standard normal float64 samples, a deterministic function of the int64 keys."""
+    u1 = ((_mix(2 * key) >> 11) & ((1 << 53) - 1)).double().add(0.5) * 2.0**-53
+    u2 = ((_mix(2 * key + 1) >> 11) & ((1 << 53) - 1)).double() * 2.0**-53
+    return torch.sqrt(-2.0 * torch.log(u1)) * torch.cos(2 * math.pi * u2)
 
 
 def _runs(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

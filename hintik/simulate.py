@@ -196,6 +196,7 @@ def simulate(
     device: str | torch.device = "cpu",
     dtype: torch.dtype = torch.float64,
     check_start: bool = True,
+    seeds: Any = None,
 ) -> Rollout:
     """Run episodes of the closed loop.
 
@@ -207,6 +208,8 @@ def simulate(
         batch: number of episodes when ``theta0`` and ``space`` are shared.
         controller, hint: instances overriding ``config.controller`` / ``config.hint``.
         check_start: raise :class:`PoseError` if an arm starts touching a wall.
+        seeds: ``(B,)`` per-episode seeds of the controller's initial weights (default: every
+            episode ``config.seed``); episode b then runs exactly as alone with its seed.
 
     Returns:
         A :class:`Rollout`.
@@ -232,15 +235,19 @@ def simulate(
             )
         hintgen = hint or make_hint(cfg.hint, **cfg.hint_options)
     m = arm.task_dims
+    if seeds is not None:
+        seeds = [int(x) for x in np.asarray(seeds).reshape(-1)]
+        if len(seeds) != B:
+            raise ConfigError(f"got {len(seeds)} seeds for a batch of {B}")
     ctrl.reset(
         batch=B,
         n=n,
         m=m,
         theta0=th,
-        seed=cfg.seed,
+        seed=seeds if seeds is not None else cfg.seed,
         walls=(walls, wmask) if ctrl.needs_walls else None,
     )
-    sensor = ExploringSensor(cfg.sensor, seed=cfg.seed)
+    sensor = ExploringSensor(cfg.sensor, seed=seeds if seeds is not None else cfg.seed)
     pcfg = cfg.planner
     jf = torch.tensor(arm.joint_frames + [arm.n_frames - 1], device=dev)
     a_len = torch.tensor(arm.link_lengths, dtype=dtype, device=dev)
@@ -327,7 +334,7 @@ def simulate(
         # ---- plan: a new segment where the last one is done (tracking phase only)
         need = active & ~entering & path.segment_done
         if bool(need.any()):
-            scan = sensor.scan(kin.ee, kin.rotation, walls, wmask)
+            scan = sensor.scan(kin.ee, kin.rotation, walls, wmask, used=need)
             head = sensor.heading(scan, kin.rotation, preferred=path.current_dir, needed=needed)
             path, fail = append_segment(path, pcfg, head, scan, diam, need)
             fail = fail & need
