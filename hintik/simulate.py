@@ -22,6 +22,7 @@ The guard decides from the arm's own model, the plan and d_r only:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -197,6 +198,7 @@ def simulate(
     dtype: torch.dtype = torch.float64,
     check_start: bool = True,
     seeds: Any = None,
+    on_step: Callable[[int], None] | None = None,
 ) -> Rollout:
     """Run episodes of the closed loop.
 
@@ -210,6 +212,7 @@ def simulate(
         check_start: raise :class:`PoseError` if an arm starts touching a wall.
         seeds: ``(B,)`` per-episode seeds of the controller's initial weights (default: every
             episode ``config.seed``); episode b then runs exactly as alone with its seed.
+        on_step: called with the step index after every control step (timing, progress).
 
     Returns:
         A :class:`Rollout`.
@@ -450,6 +453,8 @@ def simulate(
             clr,
             psi_ratio(kin.points[:, jf], inside),
         )
+        if on_step is not None:
+            on_step(_step)
     status = torch.where(status == _RUN, torch.full_like(status, _MAXSTEPS), status)
 
     def stack(key: str) -> np.ndarray:
