@@ -31,7 +31,6 @@ import torch
 from hintik.errors import ConfigError
 from hintik.fuzzy import HintFuzzySystem, paper_defaults
 from hintik.hints import HintContext, HintGenerator, register_hint
-from hintik.planner import project
 
 __all__ = ["FuzzyHintGenerator", "FuzzyPaper", "FuzzyTuned", "fuzzy_inputs", "tuned_path"]
 
@@ -55,7 +54,7 @@ def fuzzy_inputs(ctx: HintContext) -> dict[str, torch.Tensor]:
     B, n = ctx.theta.shape
     dev = ctx.theta.device
     ar = torch.arange(B, device=dev)
-    pr = project(path, ctx.joints[:, 1:])  # tips of the links (end link: the end-effector)
+    pr = ctx.tip_projection()  # tips of the links (end link: the end-effector)
     k = pr.seg
     L = path.lengths.gather(1, k).clamp_min(1e-12)
     phi = path.phi.gather(1, k)

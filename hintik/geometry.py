@@ -99,7 +99,17 @@ def segment_distance(
     s = (b * f - c * e) / safe
     t = (a * f - b * c) / safe
     inside = ok & (s >= 0) & (s <= 1) & (t >= 0) & (t <= 1)
-    interior = torch.linalg.vector_norm((p0 + s[..., None] * d1) - (q0 + t[..., None] * d2), dim=-1)
+    # interior critical point: the distance between the supporting lines,
+    # |r . (d1 x d2)| / |d1 x d2|, which is exactly 0 for crossing coplanar segments
+    # (the difference of the two closest points would leave ~1e-16 of rounding)
+    # (used where the segments are not nearly parallel; there the two closest points are
+    # better conditioned)
+    nrm = torch.linalg.cross(d1, d2, dim=-1)
+    nn_ = torch.linalg.vector_norm(nrm, dim=-1)
+    skew = nn_**2 > 1e-6 * (a * e)
+    line = (r * nrm).sum(-1).abs() / torch.where(skew, nn_, torch.ones_like(nn_))
+    points = torch.linalg.vector_norm((p0 + s[..., None] * d1) - (q0 + t[..., None] * d2), dim=-1)
+    interior = torch.where(skew, line, points)
     inf = torch.full_like(interior, float("inf"))
     best = torch.where(inside, interior, inf)
     for cand in (

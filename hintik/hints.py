@@ -29,7 +29,7 @@ from typing import Any, ClassVar
 import torch
 
 from hintik.errors import ConfigError, UnknownNameError
-from hintik.planner import Path, project
+from hintik.planner import Path, Projection, project
 
 __all__ = [
     "HintContext",
@@ -38,6 +38,7 @@ __all__ = [
     "register_hint",
     "make_hint",
     "links_inside",
+    "inside_from_arc",
     "link_angles",
     "to_joint_hint",
     "PathHint",
@@ -64,6 +65,7 @@ class HintContext:
         link_lengths: ``(n,)`` [m] a_j.
         axis_sign: ``(n,)`` +1 / -1, the sign of each joint axis along z.
         psi_max: ``(B, n)`` [rad] eq. (3).
+        tips: the links' tips (``joints[:, 1:]``) projected on ``path``, if already known.
     """
 
     theta: torch.Tensor
@@ -74,6 +76,11 @@ class HintContext:
     link_lengths: torch.Tensor
     axis_sign: torch.Tensor
     psi_max: torch.Tensor
+    tips: Projection | None = None
+
+    def tip_projection(self) -> Projection:
+        """The tips' projection on the path (computed once per step by the loop)."""
+        return self.tips if self.tips is not None else project(self.path, self.joints[:, 1:])
 
 
 def link_angles(joints: torch.Tensor) -> torch.Tensor:
@@ -93,29 +100,34 @@ def to_joint_hint(ctx: HintContext, target_angles: torch.Tensor, use: torch.Tens
     return ctx.theta + ctx.axis_sign * (da - prev)
 
 
-def links_inside(
-    path: Path, joints: torch.Tensor, previous: torch.Tensor | None, hysteresis: float
-) -> torch.Tensor:
-    """Which links are inside the space: those whose tip has passed the path's start.
+def inside_from_arc(arc: torch.Tensor, previous: torch.Tensor | None, hysteresis: float
+                    ) -> torch.Tensor:
+    """Which links are inside the space, from the arc length of their tips along the path.
 
-    A link counts as inside once its tip is ``hysteresis`` [m] past the mouth and stops
-    counting only when it is ``hysteresis`` back before it, so r does not flicker
-    while a joint crosses the mouth. Links are ordered: a link is inside only if every
-    later link is.
+    A link counts as inside once its tip (joint j+1; the end-effector for j = n) is
+    ``hysteresis`` [m] past the mouth and stops counting only when it is ``hysteresis``
+    back before it, so r does not flicker while a joint crosses the mouth. Links are
+    ordered: a link is inside only if every later link is.
 
     Args:
-        joints: ``(B, n + 1, 3)`` [m]; previous: ``(B, n)`` bool or None.
+        arc: ``(B, n)`` [m] tips' arc length (negative before the mouth).
+        previous: ``(B, n)`` bool or None.
 
     Returns:
         ``(B, n)`` bool.
     """
-    arc = project(path, joints[:, 1:]).arc  # (B, n): tips
     if previous is None:
         inside = arc > hysteresis
     else:
         inside = torch.where(previous, arc > -hysteresis, arc > hysteresis)
     # monotone: inside_j requires inside_{j+1}
     return torch.flip(torch.cummin(torch.flip(inside.int(), [1]), dim=1).values, [1]).bool()
+
+
+def links_inside(path: Path, joints: torch.Tensor, previous: torch.Tensor | None,
+                 hysteresis: float) -> torch.Tensor:
+    """:func:`inside_from_arc` for joint positions ``(B, n + 1, 3)`` [m]."""
+    return inside_from_arc(project(path, joints[:, 1:]).arc, previous, hysteresis)
 
 
 def place_behind(
@@ -141,24 +153,24 @@ def place_behind(
     w = v - point[:, None, :]
     bw = (d * w).sum(-1)
     disc = bw**2 - (w * w).sum(-1) + length[:, None] ** 2
-    ok = disc >= 0
     sq = torch.sqrt(disc.clamp_min(0))
+    t = torch.stack([-bw - sq, -bw + sq], dim=-1)  # (B, S, 2): both circle-line roots
     cum = torch.cumsum(L, dim=1) - L
+    if path.arc0 is not None:
+        cum = cum + path.arc0[:, None]
     idx = torch.arange(S, device=point.device)[None, :]
-    used = idx < path.count.clamp_min(1)[:, None]
-    lo = torch.where(idx == 0, torch.full_like(L, -math.inf), torch.zeros_like(L))
-    best_arc = torch.full_like(arc, -math.inf)
-    best_t = torch.zeros_like(arc)
-    best_k = torch.zeros_like(path.seg)
-    for t in (-bw - sq, -bw + sq):
-        a = cum + t
-        valid = ok & used & (t >= lo - 1e-12) & (t <= L + 1e-12) & (a < arc[:, None] - 1e-9)
-        a = torch.where(valid, a, torch.full_like(a, -math.inf))
-        m, k = a.max(-1)
-        better = m > best_arc
-        best_arc = torch.where(better, m, best_arc)
-        best_k = torch.where(better, k, best_k)
-        best_t = torch.where(better, t.gather(1, k[:, None])[:, 0], best_t)
+    used = (idx < path.count.clamp_min(1)[:, None]) & (disc >= 0)
+    slot0 = idx == 0
+    if path.first is not None:
+        slot0 = slot0 & (path.first == 0)[:, None]
+    lo = torch.where(slot0, torch.full_like(L, -math.inf), torch.zeros_like(L))
+    a = cum[..., None] + t
+    valid = (used[..., None] & (t >= lo[..., None] - 1e-12) & (t <= L[..., None] + 1e-12)
+             & (a < arc[:, None, None] - 1e-9))
+    a = torch.where(valid, a, torch.full_like(a, -math.inf)).reshape(a.shape[0], -1)
+    best_arc, kk = a.max(-1)
+    best_t = t.reshape(t.shape[0], -1).gather(1, kk[:, None])[:, 0]
+    best_k = kk // 2
     found = torch.isfinite(best_arc)
     ar = torch.arange(point.shape[0], device=point.device)
     q = v[ar, best_k] + best_t[:, None] * d[ar, best_k]
@@ -213,7 +225,7 @@ class PathHint(HintGenerator):
         self.approach = float(approach)
 
     def __call__(self, ctx: HintContext) -> torch.Tensor:
-        arc = project(ctx.path, ctx.joints[:, 1:]).arc  # tips of the links
+        arc = ctx.tip_projection().arc  # tips of the links
         ramp = self.approach * ctx.link_lengths[None, :]
         x = ((arc + ramp) / ramp).clamp(0.0, 1.0)
         w = x * x * (3 - 2 * x)  # smoothstep: C1 in the tip's position

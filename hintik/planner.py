@@ -39,6 +39,7 @@ __all__ = [
     "project",
     "psi_max",
     "signed_angle",
+    "window",
 ]
 
 PLANNERS = ("centered", "bisector")
@@ -94,6 +95,9 @@ class Path:
         seg: ``(B,)`` index of the segment the end-effector tracks.
         s: ``(B,)`` [m] progress along it.
         travelled: ``(B,)`` [m] path length tracked so far.
+        first: ``(B,)`` global index of slot 0 (non-zero in a :func:`window`); only slot 0
+            of a path whose ``first`` is 0 extends backward past the mouth.
+        arc0: ``(B,)`` [m] arc length at the start of slot 0.
     """
 
     vertices: torch.Tensor
@@ -104,6 +108,8 @@ class Path:
     seg: torch.Tensor
     s: torch.Tensor
     travelled: torch.Tensor
+    first: torch.Tensor | None = None
+    arc0: torch.Tensor | None = None
 
     @property
     def batch(self) -> int:
@@ -186,6 +192,31 @@ def new_path(batch: int, capacity: int, start: torch.Tensor) -> Path:
     )
 
 
+def _wall_at(a: torch.Tensor, b: torch.Tensor, m: torch.Tensor, at: torch.Tensor
+             ) -> tuple[torch.Tensor, torch.Tensor]:
+    """Lateral distance of one side's wall at ``a = at``, from the scan points ``(a, b)``.
+
+    A least-squares line b(a) through the side's points in the band, evaluated at the
+    segment's end: the nearest point of the band would sit at the band's edge when the
+    heading is tilted, and move the end off the middle by ``lookahead * tan(tilt)``.
+    With fewer than two points (or all at one ``a``) the mean is used.
+
+    Returns:
+        ``(b_at (B,), slope (B,), seen (B,) bool)``.
+    """
+    w = m.to(a.dtype)
+    cnt = w.sum(-1)
+    sa, sb = (w * a).sum(-1), (w * b).sum(-1)
+    safe = cnt.clamp_min(1)
+    ma, mb = sa / safe, sb / safe
+    da = (a - ma[:, None]) * w
+    var = (da * da).sum(-1)
+    cov = (da * (b - mb[:, None])).sum(-1)
+    fit = (cnt >= 2) & (var > 1e-12 * cnt.clamp_min(1))
+    slope = torch.where(fit, cov / torch.where(fit, var, torch.ones_like(var)), 0.0)
+    return mb + slope * (at - ma), slope, cnt > 0
+
+
 def _center(
     config: PlannerConfig,
     scan: Scan,
@@ -193,8 +224,8 @@ def _center(
     u: torch.Tensor,
     length: torch.Tensor,
     diameter: torch.Tensor,
-) -> torch.Tensor:
-    """Direction to the middle of the walls seen around the segment's end (the default)."""
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Direction and length to the middle of the walls seen around the segment's end."""
     pts = scan.points.reshape(scan.points.shape[0], -1, 3)
     hit = scan.hit.reshape(pts.shape[0], -1)
     n = torch.stack([-u[:, 1], u[:, 0], torch.zeros_like(u[:, 0])], dim=-1)
@@ -202,21 +233,24 @@ def _center(
     a = (rel * u[:, None, :]).sum(-1)
     b = (rel * n[:, None, :]).sum(-1)
     band = hit & ((a - length[:, None]).abs() <= config.lookahead)
-    inf = torch.full_like(b, math.inf)
-    left = torch.where(band & (b > 0), b, inf).amin(-1)
-    right = torch.where(band & (b < 0), -b, inf).amin(-1)
+    left, sl, has_l = _wall_at(a, b, band & (b > 0), length)
+    right, sr, has_r = _wall_at(a, -b, band & (b < 0), length)
     half = diameter / 2
-    has_l, has_r = torch.isfinite(left), torch.isfinite(right)
+    # d_r / 2 from a single wall, measured across the wall, not across the heading
+    half_l = half * torch.sqrt(1 + sl * sl)
+    half_r = half * torch.sqrt(1 + sr * sr)
     shift = torch.where(
         has_l & has_r,
         (left - right) / 2,
-        torch.where(has_l, left - half, torch.where(has_r, half - right, torch.zeros_like(left))),
+        torch.where(has_l, left - half_l,
+                    torch.where(has_r, half_r - right, torch.zeros_like(left))),
     )
     # never shift by more than the free half-width on the side it moves to
     shift = shift.clamp(-half, half)
     end = start + length[:, None] * u + shift[:, None] * n
     d = end - start
-    return d / torch.linalg.vector_norm(d, dim=-1, keepdim=True).clamp_min(1e-12)
+    norm = torch.linalg.vector_norm(d, dim=-1).clamp_min(1e-12)
+    return d / norm[:, None], norm  # the segment ends exactly at the centred point
 
 
 def append_segment(
@@ -253,7 +287,9 @@ def append_segment(
     )
     u = heading.direction
     if config.kind == "centered":
-        u = _center(config, scan, start, u, length.clamp_min(config.step_length), diameter)
+        u, centred = _center(config, scan, start, u, length.clamp_min(config.step_length),
+                             diameter)
+        length = torch.where(length >= config.step_length, centred, length)
     fail = mask & (
         ~heading.ok | (length < config.step_length) | (path.count >= path.lengths.shape[1])
     )
@@ -306,8 +342,44 @@ class Projection:
     dist: torch.Tensor
 
 
+def window(path: Path, size: int) -> Path:
+    """The last ``size`` planned segments, as a path whose arcs stay global.
+
+    The arm's joints lie within its reach of the end-effector, so projecting them on
+    the last ``ceil(reach / t_s) + 2`` segments gives the same answer as on the whole
+    path at a fraction of the cost (the end-effector always tracks the last segment).
+    """
+    S = path.lengths.shape[1]
+    W = min(size, S)
+    if W == S:
+        return path
+    B = path.batch
+    dev = path.count.device
+    start = (path.count - W).clamp_min(0)
+    idx = start[:, None] + torch.arange(W, device=dev)[None, :]  # (B, W)
+    idx = idx.clamp(max=S - 1)
+    vidx = torch.cat([idx, (idx[:, -1:] + 1).clamp(max=S)], dim=1)
+    cum = torch.cumsum(path.lengths, dim=1)
+    arc0 = torch.where(start > 0, cum.gather(1, (start - 1).clamp_min(0)[:, None])[:, 0],
+                       torch.zeros_like(path.s))
+    return replace(
+        path,
+        vertices=path.vertices.gather(1, vidx[..., None].expand(B, W + 1, 3)),
+        dirs=path.dirs.gather(1, idx[..., None].expand(B, W, 3)),
+        lengths=path.lengths.gather(1, idx),
+        phi=path.phi.gather(1, idx),
+        count=path.count - start,
+        seg=path.seg - start,
+        first=start,
+        arc0=arc0,
+    )
+
+
 def project(path: Path, points: torch.Tensor) -> Projection:
-    """Project ``points`` ``(B, K, 3)`` onto the segments planned so far (the controller's view)."""
+    """Project ``points`` ``(B, K, 3)`` onto the segments planned so far (the controller's view).
+
+    ``seg`` indexes ``path``'s own slots (a :func:`window`'s when given one); ``arc`` is global.
+    """
     B, K, _ = points.shape
     S = path.lengths.shape[1]
     v = path.vertices[:, :S]  # (B, S, 3)
@@ -316,8 +388,10 @@ def project(path: Path, points: torch.Tensor) -> Projection:
     used = torch.arange(S, device=points.device)[None, :] < path.count.clamp_min(1)[:, None]
     rel = points[:, :, None, :] - v[:, None, :, :]  # (B, K, S, 3)
     t = (rel * d[:, None]).sum(-1)
-    lo = torch.where(torch.arange(S, device=points.device) == 0, -math.inf, 0.0)
-    lo = lo.to(points.dtype)[None, None, :]
+    slot0 = torch.arange(S, device=points.device)[None, :] == 0
+    if path.first is not None:
+        slot0 = slot0 & (path.first == 0)[:, None]
+    lo = torch.where(slot0, -math.inf, 0.0).to(points.dtype)[:, None, :]
     last = (path.count.clamp_min(1) - 1)[:, None, None]
     is_last = torch.arange(S, device=points.device)[None, None, :] == last
     hi = torch.where(is_last, torch.full_like(t, math.inf), L[:, None, :].expand_as(t))
@@ -329,6 +403,8 @@ def project(path: Path, points: torch.Tensor) -> Projection:
     cum = torch.cumsum(L, dim=1) - L  # arc at each segment start
     tk = tc.gather(2, k[..., None])[..., 0]
     arc = cum.gather(1, k) + tk
+    if path.arc0 is not None:
+        arc = arc + path.arc0[:, None]
     dk = d.gather(1, k[..., None].expand(B, K, 3))
     relk = rel.gather(2, k[..., None, None].expand(B, K, 1, 3))[:, :, 0]
     side = dk[..., 0] * relk[..., 1] - dk[..., 1] * relk[..., 0]

@@ -32,7 +32,7 @@ import torch
 from hintik.arm import Arm
 from hintik.controllers.base import Controller, StepInput, damped_pinv, make_controller
 from hintik.errors import ConfigError, PoseError
-from hintik.hints import HintContext, HintGenerator, links_inside, make_hint
+from hintik.hints import HintContext, HintGenerator, inside_from_arc, make_hint
 from hintik.metrics import clearance, swept_clearance
 from hintik.planner import (
     PlannerConfig,
@@ -41,6 +41,7 @@ from hintik.planner import (
     new_path,
     project,
     psi_max,
+    window,
 )
 from hintik.sensor import ExploringSensor, SensorConfig
 from hintik.space import Space, SpaceBatch
@@ -220,6 +221,7 @@ def simulate(
     import time
 
     t_start = time.perf_counter()
+    torch.set_flush_denormal(True)  # errors -> 0 must not slow the loop down
     cfg = config or RunConfig()
     dev = torch.device(device)
     if batch is None:
@@ -310,24 +312,12 @@ def simulate(
         rec["clearance"].append(clr)
         rec["psi"].append(psi_r)
 
-    def psi_ratio(joints: torch.Tensor, ins: torch.Tensor) -> torch.Tensor:
-        tips = joints[:, 1:]
-        pr = project(path, tips)
-        seg_dir = path.dirs.gather(1, pr.seg[..., None].expand(B, n, 3))
-        v = joints[:, 1:] - joints[:, :-1]
-        cosang = (v * seg_dir).sum(-1) / torch.linalg.vector_norm(v, dim=-1).clamp_min(1e-12)
-        psi = torch.arccos(cosang.clamp(-1, 1))
-        return torch.where(ins, psi / pmax, torch.full_like(psi, math.nan))
-
     zeros_l = torch.zeros(B, dtype=torch.long, device=dev)
-    record(
-        nan_n,
-        zeros_l,
-        torch.zeros(B, dtype=torch.bool, device=dev),
-        c0,
-        torch.full((B, n), math.nan, dtype=dtype, device=dev),
-    )
+    psi_r = torch.full((B, n), math.nan, dtype=dtype, device=dev)
+    record(nan_n, zeros_l, torch.zeros(B, dtype=torch.bool, device=dev), c0, psi_r)
     samples = torch.linspace(0, 1, 9, dtype=dtype, device=dev)
+    n_win = int(math.ceil(reach / pcfg.segment_length)) + 2  # segments within the arm's reach
+    c_cur = c0  # clearance of the current configuration
 
     for _step in range(cfg.max_steps):
         active = status == _RUN
@@ -350,9 +340,11 @@ def simulate(
         go = active & ~entering
         path = advance(path, pcfg, go)
         target = path.target
+        win = window(path, n_win)
         far = active & (torch.linalg.vector_norm(target - base, dim=-1) > reach * (1 - 1e-9))
         # ---- hint
-        inside = links_inside(path, joints, inside, cfg.hysteresis)
+        tips = project(win, joints[:, 1:])
+        inside = inside_from_arc(tips.arc, inside, cfg.hysteresis)
         theta_h = nan_n
         dth_h = None
         if hintgen is not None:
@@ -360,11 +352,12 @@ def simulate(
                 theta=th,
                 joints=joints,
                 target=target,
-                path=path,
+                path=win,
                 inside=inside,
                 link_lengths=a_len,
                 axis_sign=sign,
                 psi_max=pmax,
+                tips=tips,
             )
             theta_h = hintgen(ctx)
             dth_h = theta_h - th
@@ -388,30 +381,30 @@ def simulate(
         dth = torch.where(finite[:, None], dth, torch.zeros_like(dth))
         cand = th + dth
         kin_c = arm.kinematics(cand)
-        err = torch.linalg.vector_norm(target - kin_c.ee, dim=-1)
+        jc = kin_c.points[:, jf]
+        pts = jc[:, :-1, None] + samples[None, None, :, None] * (jc[:, 1:] - jc[:, :-1])[:, :, None]
+        pr = project(win, pts.reshape(B, -1, 3))  # 9 points per link, the tip last
+        tip_arc = pr.arc.reshape(B, n, -1)[..., -1]
+        ins_c = inside_from_arc(tip_arc, inside, cfg.hysteresis)
         big = dth.abs().amax(-1) > cfg.max_joint_step
-        # a step too big because the task alone needs it: the end of the reach (near a
-        # singular configuration), told apart from a controller's own large step
-        task_only = (damped_pinv(J) @ dp[..., None])[..., 0]
-        far = far | (big & (task_only.abs().amax(-1) > cfg.max_joint_step))
-        out_lim = ((cand < lo) | (cand > hi)).any(-1)
-        track_bad = err > cfg.tracking_tol
+        if bool(big.any()):
+            # a step too big because the task alone needs it: the end of the reach (near a
+            # singular configuration), told apart from a controller's own large step
+            task_only = (damped_pinv(J) @ dp[..., None])[..., 0]
+            far = far | (big & (task_only.abs().amax(-1) > cfg.max_joint_step))
+        if cfg.guard:
+            err = torch.linalg.vector_norm(target - kin_c.ee, dim=-1)
+            track_bad = err > cfg.tracking_tol
+            out_lim = ((cand < lo) | (cand > hi)).any(-1)
+        else:
+            big = out_lim = track_bad = torch.zeros_like(big)
         cone_bad = torch.zeros_like(big)
         if ctrl.guarded and cfg.guard:
-            jc = kin_c.points[:, jf]
-            ins_c = links_inside(path, jc, inside, cfg.hysteresis)
-            pts = (
-                jc[:, :-1, None]
-                + samples[None, None, :, None] * (jc[:, 1:] - jc[:, :-1])[:, :, None]
-            )
-            pr = project(path, pts.reshape(B, -1, 3))
             # only the part of a link past the mouth is in the space
             dist = torch.where(pr.arc > 0, pr.dist, torch.zeros_like(pr.dist))
             dist = dist.reshape(B, n, -1).amax(-1)
             lim = cfg.cone_margin * diam[:, None] / 2
             cone_bad = (ins_c & (dist > lim)).any(-1)
-        if not cfg.guard:
-            big = out_lim = track_bad = cone_bad = torch.zeros_like(big)
         why = torch.zeros_like(reason)
         for code, cond in (
             (REASONS.index("cone"), cone_bad),
@@ -428,17 +421,22 @@ def simulate(
         reason = torch.where(blocked, why, reason)
         status = torch.where(diverged, torch.full_like(status, _DIVERGED), status)
         # ---- apply, then the evaluation's collision check of the motion
-        new_th = torch.where(ok[:, None], cand, th)
         c_b = clearance(kin_c.points, walls, wmask)
-        c_prev = clearance(kin.points, walls, wmask)
         clr = torch.where(
-            ok, swept_clearance(arm.fk, th, cand, c_prev, c_b, radius, walls, wmask), c_prev
+            ok, swept_clearance(arm.fk, th, cand, c_cur, c_b, radius, walls, wmask), c_cur
         )
         hit = ok & (clr <= 0)
         status = torch.where(hit, torch.full_like(status, _COLLIDED), status)
-        th = new_th
+        th = torch.where(ok[:, None], cand, th)
         kin = _select_kin(ok, kin_c, kin)
+        c_cur = torch.where(ok, c_b, c_cur)
         length = length + ok.long()
+        # psi_j / psi_j,max of the links inside (the paper's cone angle, eq. 3), new pose
+        seg_dir = win.dirs.gather(1, pr.seg.reshape(B, n, -1)[..., -1:].expand(B, n, 3))
+        v = jc[:, 1:] - jc[:, :-1]
+        cosang = (v * seg_dir).sum(-1) / torch.linalg.vector_norm(v, dim=-1).clamp_min(1e-12)
+        psi_new = torch.where(ins_c, torch.arccos(cosang.clamp(-1, 1)) / pmax, math.nan)
+        psi_r = torch.where(ok[:, None], psi_new, psi_r)
         # ---- entrance / depth bookkeeping
         if bool(entering.any()):
             entrance_count = entrance_count + entering.long()
@@ -446,13 +444,8 @@ def simulate(
             entering = entering & ~(settled | (entrance_count >= cfg.entrance_steps))
         reached = (status == _RUN) & (path.travelled >= pcfg.depth - 1e-12)
         status = torch.where(reached, torch.full_like(status, _REACHED), status)
-        record(
-            theta_h,
-            torch.where(active, out.iters, zeros_l),
-            active & ~entering & ok,
-            clr,
-            psi_ratio(kin.points[:, jf], inside),
-        )
+        tracking = active & ~entering & ok
+        record(theta_h, torch.where(active, out.iters, zeros_l), tracking, clr, psi_r)
         if on_step is not None:
             on_step(_step)
     status = torch.where(status == _RUN, torch.full_like(status, _MAXSTEPS), status)

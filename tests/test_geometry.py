@@ -16,7 +16,12 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hintik.geometry import cast_rays, point_segment_distance, segment_distance
+from hintik.geometry import (
+    cast_rays,
+    point_segment_distance,
+    segment_distance,
+    segments_intersect,
+)
 
 T = torch.float64
 
@@ -191,18 +196,19 @@ def test_cast_rays_misses_and_mask() -> None:
     # one ray along +x from the origin, several walls it must not see
     walls = np.array([[
         [[-1.0, -1.0, 0], [-1.0, 1.0, 0]],   # behind the origin
+        [[-1e-3, -1.0, 0], [-1e-3, 1.0, 0]],  # just behind the origin
         [[0.5, 0.2, 0], [3.0, 0.2, 0]],      # parallel, beside the ray
         [[0.5, 0.0, 0], [1.5, 0.0, 0]],      # collinear with the ray (parallel: no crossing)
         [[5.0, -1.0, 0], [5.0, 1.0, 0]],     # beyond max range
         [[1.0, 0.1, 0], [1.0, 0.6, 0]],      # the ray passes below its end
         [[0.7, -1.0, 0], [0.7, 1.0, 0]],     # in front, but masked out
     ]])
-    mask = np.array([[True, True, False, True, True, False]])
+    mask = np.array([[True, True, True, False, True, True, False]])
     o = torch.zeros(1, 3, dtype=T)
     d = torch.tensor([[[1.0, 0.0, 0.0]]], dtype=T)
     got = cast_rays(o, d, torch.tensor(walls), torch.tensor(mask), 2.0)
     assert got.item() == 2.0
-    mask[0, 5] = True
+    mask[0, 6] = True
     got = cast_rays(o, d, torch.tensor(walls), torch.tensor(mask), 2.0)
     assert abs(got.item() - 0.7) < 1e-15
     # no mask: every wall counts
@@ -360,3 +366,20 @@ def test_point_segment_distance_broadcasts() -> None:
             ref = np_point_seg(p[i, 0], a[0, j], b[0, j])
             slack = 0.5 * np.linalg.norm(b[0, j] - a[0, j]) / 2000
             assert ref - slack - 1e-12 <= got[i, j] <= ref + 1e-12
+
+
+def test_segments_intersect_for_crossing_segments() -> None:
+    """Crossing segments touch: ``segments_intersect`` (tol 0 by default) must say so; a
+    rounding residue of ~1e-16 in their distance must not hide the crossing."""
+    cases = [
+        ([0, 0, 0], [1, 1, 0], [0, 1, 0], [1, 0, 0]),
+        ([0, 0, 0], [3, 1, 0], [0.1, 1, 0], [2.9, 0, 0]),
+        ([0, 0, 0], [2.3198, 1.9022, 0], [1.01206947, 0.98418314, 0], [1.40496269, 0.98418314, 0]),
+    ]
+    for c in cases:
+        p0, p1, q0, q1 = (torch.tensor(v, dtype=T) for v in c)
+        assert segment_distance(p0, p1, q0, q1).item() < 1e-15, c
+        assert bool(segments_intersect(p0, p1, q0, q1)), c
+    # and apart segments do not
+    assert not bool(segments_intersect(*(torch.tensor(v, dtype=T) for v in (
+        [0, 0, 0], [1, 0, 0], [0, 0.1, 0], [1, 0.1, 0]))))

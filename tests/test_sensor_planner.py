@@ -15,6 +15,7 @@ import pytest
 import torch
 
 from hintik.arm import Arm
+from hintik.errors import PoseError
 from hintik.metrics import clearance, swept_clearance
 from hintik.planner import PlannerConfig, append_segment, new_path, psi_max, signed_angle
 from hintik.scenarios import START_POSES
@@ -162,10 +163,12 @@ def test_heading_off_axis_points_to_the_roomier_side(offset: float) -> None:
 
 def test_heading_blocked_by_a_close_dead_end() -> None:
     sensor = ExploringSensor(SensorConfig(max_range=1.5))
-    sp = tube(turtle_centerline((0, 0), 0.0, [(0, 1.05)]), 1.0, cap_end=True)
-    _, h, _ = scan_heading(sensor, sp, (1.0, 0.0, 0.0), 0.0)
+    # the cap 3 cm ahead: every ray of the +-60 deg sweep ends within 0.03 / cos 60 = 0.06
+    sp = tube(turtle_centerline((0, 0), 0.0, [(0, 1.03)]), 1.0, cap_end=True)
+    scan, h, _ = scan_heading(sensor, sp, (1.0, 0.0, 0.0), 0.0)
+    assert scan.ranges.max().item() <= 0.06 + 1e-12
     assert not bool(h.at_max[0])
-    assert not bool(h.ok[0])  # no ray reaches min_opening = 0.1 ahead within the sweep
+    assert not bool(h.ok[0])  # no ray reaches min_opening = 0.1
 
 
 # ---------------------------------------------------------------- planner
@@ -248,6 +251,9 @@ def test_batched_simulate_equals_each_episode_alone(controller: str) -> None:
     cfg = RunConfig(controller=controller, max_steps=120)
     batch = simulate(arm, spaces, th0, cfg)
     assert batch.batch == 3
+    # the three spaces lead to different motions (so a mixed-up batch would show)
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        assert np.abs(batch.theta[i] - batch.theta[j]).max() > 1e-3
     for b, sp in enumerate(spaces):
         alone = simulate(arm, sp, th0, cfg)
         L = int(alone.length[0])
@@ -281,18 +287,57 @@ def test_clearance_vs_brute_force() -> None:
     B = 7
     th = th0 + rng.normal(0, 0.25, size=(B, 3))
     th[0] = th0
-    th[1] = th0 + [0.0, 0.0, 1.2]  # the last link swung into a wall
+    # straight arms through the first upper wall (y = 0.984 for 1.01 <= x <= 1.40)
+    th[1] = [math.atan2(0.984, 1.2), 0.0, 0.0]
+    th[2] = [math.atan2(0.984, 1.06), 0.0, 0.0]
     pts = arm.fk(torch.tensor(th))
     sb = SpaceBatch.build(sp, B)
     got = clearance(pts, sb.walls, sb.mask).numpy()
     assert got.shape == (B,)
     ref_pts = planar_points(th, 1.0)
-    touching = 0
+    crossing = 0
     for b in range(B):
         ref, slack = brute_clearance(ref_pts[b], sp.walls)
         assert ref - slack - 1e-12 <= got[b] <= ref + 1e-12, (b, got[b], ref)
-        touching += got[b] == 0.0
-    assert 0 < touching < B  # both kinds of configuration are in the sample
+        crossing += crosses(ref_pts[b], sp.walls)
+    assert 2 <= crossing < B  # both kinds of configuration are in the sample
+
+
+def crosses(points: np.ndarray, walls: np.ndarray) -> bool:
+    """True if a link properly crosses a wall (orientation test, x-y plane)."""
+    def orient(a, b, c):
+        return np.sign((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    for k in range(len(points) - 1):
+        p, q = points[k], points[k + 1]
+        for w in walls:
+            if (orient(p, q, w[0]) * orient(p, q, w[1]) < 0
+                    and orient(w[0], w[1], p) * orient(w[0], w[1], q) < 0):
+                return True
+    return False
+
+
+def test_clearance_is_zero_where_a_link_crosses_a_wall() -> None:
+    """``clearance`` documents 0 where a link crosses a wall; the loop's collision and
+    start checks test ``<= 0``."""
+    arm = Arm("planar3")
+    sp = Space.load("planar3-bend45L")
+    alphas = np.linspace(math.atan2(0.984, 1.40), math.atan2(0.984, 1.02), 9)
+    th = np.stack([alphas, 0 * alphas, 0 * alphas], 1)
+    pts = planar_points(th, 1.0)
+    assert all(crosses(p, sp.walls) for p in pts)
+    sb = SpaceBatch.build(sp, len(th))
+    got = clearance(arm.fk(torch.tensor(th)), sb.walls, sb.mask).numpy()
+    assert np.all(got == 0.0), got
+
+
+def test_start_pose_through_a_wall_is_rejected() -> None:
+    arm = Arm("planar3")
+    sp = Space.load("planar3-bend45L")
+    th0 = [math.atan2(0.984, 1.2), 0.0, 0.0]  # the straight arm crosses the first upper wall
+    assert crosses(planar_points(np.asarray(th0)[None], 1.0)[0], sp.walls)
+    with pytest.raises(PoseError):
+        simulate(arm, sp, th0, RunConfig(controller="pinv", max_steps=2))
 
 
 def test_clearance_respects_the_mask() -> None:
