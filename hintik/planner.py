@@ -217,6 +217,24 @@ def _wall_at(a: torch.Tensor, b: torch.Tensor, m: torch.Tensor, at: torch.Tensor
     return mb + slope * (at - ma), slope, cnt > 0
 
 
+def _free_length(scan: Scan, start: torch.Tensor, u: torch.Tensor, standoff: float
+                 ) -> torch.Tensor:
+    """Longest segment from ``start`` along ``u`` whose end keeps ``standoff`` from every hit.
+
+    A hit at ``(a, b)`` (along, across u) with ``|b| < standoff`` ahead of the start
+    bounds the length by ``a - sqrt(standoff^2 - b^2)``.
+    """
+    pts = scan.points.reshape(scan.points.shape[0], -1, 3)
+    hit = scan.hit.reshape(pts.shape[0], -1)
+    n = torch.stack([-u[:, 1], u[:, 0], torch.zeros_like(u[:, 0])], dim=-1)
+    rel = pts - start[:, None, :]
+    a = (rel * u[:, None, :]).sum(-1)
+    b = (rel * n[:, None, :]).sum(-1)
+    near = hit & (b.abs() < standoff) & (a > 0)
+    bound = a - torch.sqrt((standoff**2 - b * b).clamp_min(0))
+    return torch.where(near, bound, torch.full_like(bound, math.inf)).amin(-1)
+
+
 def _center(
     config: PlannerConfig,
     scan: Scan,
@@ -290,6 +308,8 @@ def append_segment(
         u, centred = _center(config, scan, start, u, length.clamp_min(config.step_length),
                              diameter)
         length = torch.where(length >= config.step_length, centred, length)
+        # the centred segment must still end `standoff` short of everything the scan saw
+        length = torch.minimum(length, _free_length(scan, start, u, config.standoff))
     fail = mask & (
         ~heading.ok | (length < config.step_length) | (path.count >= path.lengths.shape[1])
     )

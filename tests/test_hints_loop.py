@@ -1,0 +1,219 @@
+"""Hint generators and the closed loop's behaviour, against independent references."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from hintik.arm import Arm
+from hintik.errors import ConfigError, UnknownNameError
+from hintik.hints import (
+    HintContext,
+    PathHint,
+    inside_from_arc,
+    link_angles,
+    make_hint,
+    place_behind,
+    to_joint_hint,
+)
+from hintik.planner import new_path, project, window
+from hintik.scenarios import START_POSES
+from hintik.simulate import RunConfig, simulate
+from hintik.space import Space
+
+T = torch.float64
+
+
+def polyline_path(points: list[tuple[float, float]], batch: int = 1):
+    """A Path through ``points`` (no sensor: built by hand)."""
+    pts = np.array([[x, y, 0.0] for x, y in points])
+    S = len(pts) - 1
+    path = new_path(batch, S + 2, torch.tensor(pts[:1], dtype=T).expand(batch, 3))
+    seg = np.diff(pts, axis=0)
+    L = np.linalg.norm(seg, axis=1)
+    path.vertices[:, : S + 1] = torch.tensor(pts, dtype=T)
+    path.dirs[:, :S] = torch.tensor(seg / L[:, None], dtype=T)
+    path.lengths[:, :S] = torch.tensor(L, dtype=T)
+    from dataclasses import replace
+
+    return replace(path, count=torch.full((batch,), S), seg=torch.full((batch,), S - 1),
+                   s=torch.full((batch,), float(L[-1]), dtype=T),
+                   travelled=torch.full((batch,), float(L.sum()), dtype=T))
+
+
+def dense(points: list[tuple[float, float]], back: float = 3.0, k: int = 20001):
+    """Dense samples (xy, arc) of the polyline, extended backward by ``back`` [m]."""
+    pts = np.array(points, dtype=float)
+    d0 = (pts[1] - pts[0]) / np.linalg.norm(pts[1] - pts[0])
+    out, arcs, arc0 = [], [], 0.0
+    s = np.linspace(-back, 0, k)
+    out.append(pts[0] + s[:, None] * d0)
+    arcs.append(s)
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        L = np.linalg.norm(b - a)
+        t = np.linspace(0, L, k)
+        out.append(a + t[:, None] * (b - a) / L)
+        arcs.append(arc0 + t)
+        arc0 += L
+    return np.concatenate(out), np.concatenate(arcs)
+
+
+# ----------------------------------------------------------------- inside / hysteresis
+def test_inside_hysteresis_does_not_flicker_at_the_mouth() -> None:
+    h = 0.01
+    prev = None
+    states = []
+    # the tip wobbles around the mouth within +-h/2 after entering: r must not change
+    for arc in (-0.05, 0.02, 0.004, -0.004, 0.003, -0.006, 0.03):
+        prev = inside_from_arc(torch.tensor([[arc]], dtype=T), prev, h)
+        states.append(bool(prev[0, 0]))
+    assert states == [False, True, True, True, True, True, True]
+    # and it leaves only when clearly back out
+    prev = inside_from_arc(torch.tensor([[-0.02]], dtype=T), prev, h)
+    assert not bool(prev[0, 0])
+
+
+def test_inside_is_monotone_along_the_chain() -> None:
+    # a link is inside only if every later link is (the chain enters tip first)
+    arc = torch.tensor([[0.5, -0.2, 0.7], [0.2, 0.3, 0.9]], dtype=T)
+    got = inside_from_arc(arc, None, 0.01)
+    assert got.tolist() == [[False, False, True], [True, True, True]]
+
+
+# ----------------------------------------------------------------- place_behind
+BEND = [(0.0, 0.0), (0.8, 0.0), (1.3, 0.5), (1.5, 1.4)]
+U_TURN = [(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (0.5, 1.0)]  # the circle meets it 3 times
+
+
+@pytest.mark.parametrize(("pts", "length"), [(BEND, 0.4), (BEND, 1.0), (BEND, 1.7),
+                                             (U_TURN, 1.2), (U_TURN, 0.7)])
+def test_place_behind_matches_brute_force(pts, length: float) -> None:
+    path = polyline_path(pts)
+    tip = path.target
+    q, arc_q = place_behind(path, tip, path.travelled, torch.tensor([length], dtype=T))
+    xy, arcs = dense(pts)
+    dist = np.linalg.norm(xy - tip[0, :2].numpy(), axis=1)
+    # brute force: the points at distance `length` behind the tip; keep the largest arc
+    cand = np.nonzero(np.abs(dist - length) < 2e-4)[0]
+    best = cand[np.argmax(arcs[cand])]
+    assert np.linalg.norm(q[0, :2].numpy() - xy[best]) < 1e-3
+    assert abs(arc_q.item() - arcs[best]) < 1e-3
+    assert abs(torch.linalg.vector_norm(q - tip).item() - length) < 1e-12
+
+
+def test_window_projection_equals_full_projection() -> None:
+    pts = [(0.0, 0.0)] + [(0.3 * k, 0.05 * k * k) for k in range(1, 12)]
+    path = polyline_path(pts)
+    rng = np.random.default_rng(0)
+    p = torch.tensor(rng.uniform([2.0, 0.5, 0], [3.3, 6.0, 0], size=(1, 20, 3)), dtype=T)
+    full = project(path, p)
+    win = project(window(path, 6), p)
+    near = full.seg >= path.count - 6  # points whose nearest segment is in the window
+    assert bool(near.any())
+    assert torch.allclose(full.arc[near], win.arc[near], atol=1e-12)
+    assert torch.allclose(full.dist[near], win.dist[near], atol=1e-12)
+
+
+# ----------------------------------------------------------------- the path hint
+def test_path_hint_places_inside_joints_on_the_path() -> None:
+    """theta_h's FK link directions equal the chords of joints placed on the path."""
+    arm = Arm("planar3")
+    pts = [(1.0, 0.5), (1.6, 0.5), (2.2, 1.1)]
+    path = polyline_path(pts)
+    th = torch.tensor(np.radians([[60.0, -60.0, 20.0]]), dtype=T)
+    joints = arm.fk(th)[:, arm.joint_frames + [arm.n_frames - 1]]
+    ctx = HintContext(theta=th, joints=joints, target=path.target, path=path,
+                      inside=torch.ones(1, 3, dtype=torch.bool),
+                      link_lengths=torch.tensor(arm.link_lengths, dtype=T),
+                      axis_sign=torch.ones(3, dtype=T),
+                      psi_max=torch.full((1, 3), math.radians(30), dtype=T))
+    target = PathHint().link_targets(ctx)
+    # independent placement: walk back from p_d on the dense polyline
+    xy, arcs = dense(pts)
+    tip, tip_arc = path.target[0, :2].numpy(), arcs.max()
+    expect = []
+    for a in arm.link_lengths[::-1]:
+        d = np.linalg.norm(xy - tip, axis=1)
+        cand = np.nonzero((np.abs(d - a) < 2e-4) & (arcs < tip_arc))[0]
+        k = cand[np.argmax(arcs[cand])]
+        v = tip - xy[k]
+        expect.append(math.atan2(v[1], v[0]))
+        tip, tip_arc = xy[k], arcs[k]
+    np.testing.assert_allclose(target[0].numpy(), expect[::-1], atol=2e-3)
+    # and the joint-space conversion gives exactly those absolute link angles
+    th_h = to_joint_hint(ctx, target, ctx.inside)
+    got = link_angles(arm.fk(th_h)[:, arm.joint_frames + [arm.n_frames - 1]])
+    np.testing.assert_allclose(got[0].numpy(), target[0].numpy(), atol=1e-12)
+
+
+def test_unknown_hint_lists_choices() -> None:
+    with pytest.raises(UnknownNameError) as e:
+        make_hint("fuzzy")
+    assert "fuzzy-paper" in str(e.value) and "path" in str(e.value)
+    with pytest.raises(ConfigError):
+        make_hint("path", approach=-1.0)
+
+
+# ----------------------------------------------------------------- the loop
+@pytest.fixture(scope="module")
+def planar3_runs():
+    arm = Arm("planar3")
+    names = ["planar3-bend60L", "planar3-bend45R", "planar3-narrow"]
+    spaces = [Space.load(n) for n in names]
+    th0 = np.radians(START_POSES["planar3"])
+    out = {}
+    for ctrl in ("hint-nn", "pinv"):
+        out[ctrl] = simulate(arm, spaces, th0, RunConfig(controller=ctrl), batch=3)
+    return out
+
+
+def test_default_controller_tracks_and_stays_clear(planar3_runs) -> None:
+    r = planar3_runs["hint-nn"]
+    for b in range(r.batch):
+        ep = r.episode(b)
+        m = ep.metrics
+        assert not m.collided and m.min_clearance > 0
+        assert ep.status == "blocked"  # these tubes are longer than the arm's reach
+        assert m.tracking_max <= 1e-3
+        assert m.max_joint_step <= math.radians(2.0) + 1e-12
+        assert m.depth > 1.0
+        # the network really was trained online: few iterations per step after the first
+        assert np.median(ep.iters[2:]) <= 5
+
+
+def test_plain_pseudoinverse_collides_where_the_default_does_not(planar3_runs) -> None:
+    pinv = [planar3_runs["pinv"].episode(b) for b in range(3)]
+    assert sum(e.metrics.collided for e in pinv) >= 1
+    assert all(e.status == "collided" for e in pinv if e.metrics.collided)
+
+
+def test_entrance_aligns_the_last_link_holding_the_end_effector() -> None:
+    arm = Arm("planar4")
+    space = Space.load("space3")
+    th0 = np.radians(START_POSES["planar4"])
+    r = simulate(arm, space, th0, RunConfig(max_steps=120))
+    assert math.degrees(r.psi_e[0]) == pytest.approx(28.0, abs=1.0)  # eq. (4)
+    ee = r.joints[0, :, -1]
+    # during the entrance the end-effector stays at the mouth
+    first_move = int(np.argmax(r.tracking[0]))
+    assert first_move > 5
+    assert np.abs(ee[:first_move] - ee[0]).max() < 1e-3
+    # and at its end the last link points along the first segment
+    v = r.joints[0, first_move, -1] - r.joints[0, first_move, -2]
+    u = r.path_vertices[0, 1] - r.path_vertices[0, 0]
+    ang = math.degrees(math.acos(np.dot(v, u) / np.linalg.norm(v) / np.linalg.norm(u)))
+    assert ang < 1.0
+
+
+def test_dead_end_stops_blocked_before_the_cap() -> None:
+    arm = Arm("planar3")
+    r = simulate(arm, Space.load("planar3-deadend"), np.radians(START_POSES["planar3"]),
+                 RunConfig())
+    ep = r.episode(0)
+    assert (ep.status, ep.reason) == ("blocked", "dead_end")
+    assert not ep.metrics.collided
+    # it stopped short of the cap (1.2 m deep) by about the planner's standoff
+    assert 0.8 < ep.metrics.depth < 1.2
