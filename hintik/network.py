@@ -257,27 +257,28 @@ class _Problem(NamedTuple):
     bad: Tensor  # (B,) bool, non-finite inputs (replaced by zeros above)
 
 
-# Batched products are written as broadcast-multiply-and-sum: for the tiny per-episode
-# matrices here, torch.bmm/einsum with several CPU threads was measured 100-1000x slower
-# (thread start-up per call) at some batch sizes; the broadcast form is fast at every size.
+# Batched products use torch.bmm: with one intra-op thread per process (what the loop and
+# the benchmarks use) it is as fast as a broadcast multiply-and-sum at B = 1 and 3-4x faster
+# at B >= 1024. (With several threads on a busy 2-core machine, bmm of these tiny matrices
+# can stall on thread start-up; hintik.simulate runs single-threaded for that reason.)
 def _bvec(A: Tensor, x: Tensor) -> Tensor:
     """Batched matrix-vector product ``A x``: A (B, p, q), x (B, q) -> (B, p)."""
-    return (A * x[:, None, :]).sum(2)
+    return torch.bmm(A, x[:, :, None])[:, :, 0]
 
 
 def _bvecT(x: Tensor, A: Tensor) -> Tensor:
     """Batched row-vector-matrix product ``x^T A``: x (B, p), A (B, p, q) -> (B, q)."""
-    return (x[:, :, None] * A).sum(1)
+    return torch.bmm(x[:, None, :], A)[:, 0, :]
 
 
 def _bmm(A: Tensor, C: Tensor) -> Tensor:
     """Batched matrix product ``A C``: A (B, p, q), C (B, q, r) -> (B, p, r)."""
-    return (A[:, :, :, None] * C[:, None, :, :]).sum(2)
+    return torch.bmm(A, C)
 
 
 def _gram(A: Tensor, d: Tensor) -> Tensor:
     """``A^T diag(d) A`` per episode: A (B, p, q), d (B, p) -> (B, q, q)."""
-    return (A[:, :, :, None] * (d[:, :, None, None] * A[:, :, None, :])).sum(1)
+    return torch.bmm((A * d[:, :, None]).transpose(1, 2), A)
 
 
 def damped_pinv(J: Tensor, damping: float, singular_threshold: float) -> tuple[Tensor, Tensor]:
@@ -555,7 +556,7 @@ class HintNetwork(nn.Module):
         D1 = 1.0 - Z1[:, 1:] ** 2
         D2 = 1.0 - Z2[:, 1:] ** 2
         Wt, Vt = self.W[:, 1:], self.V[:, 1:]
-        M = (Vt[:, :, :, None] * (D2[:, None, :, None] * Wt[:, None, :, :])).sum(2)
+        M = torch.bmm(Vt, D2[:, :, None] * Wt)  # V~ D2 W~: (B, l1, n)
         eye = torch.eye(self.n, dtype=X.dtype, device=X.device)
         return (
             (Z2 * Z2).sum(1)[:, None, None] * eye
