@@ -234,6 +234,8 @@ class NetworkStep(NamedTuple):
         diverged: (B,) bool, non-finite inputs, or the output became non-finite or larger
             than ``max_step``; the episode's weights are restored to their values at the
             start of the call.
+        null_projector: (B, n, n) ``P = I - J^+ J`` of this step (see :func:`damped_pinv`),
+            for callers that split ``dtheta`` into task and null-space parts.
     """
 
     dtheta: Tensor
@@ -242,6 +244,7 @@ class NetworkStep(NamedTuple):
     null_error: Tensor
     converged: Tensor
     diverged: Tensor
+    null_projector: Tensor | None = None
 
 
 class _Problem(NamedTuple):
@@ -759,4 +762,5 @@ class HintNetwork(nn.Module):
             null_error=null_error.to(dtype=out_dtype, device=out_device),
             converged=converged.to(out_device),
             diverged=diverged.to(out_device),
+            null_projector=prob.P.to(dtype=out_dtype, device=out_device),
         )

@@ -399,33 +399,37 @@ def project(path: Path, points: torch.Tensor) -> Projection:
     """Project ``points`` ``(B, K, 3)`` onto the segments planned so far (the controller's view).
 
     ``seg`` indexes ``path``'s own slots (a :func:`window`'s when given one); ``arc`` is global.
+    Works on ``(B, K, S)`` arrays only: with ``rel = p - v`` and a unit direction ``d``,
+    ``|rel - tc d|^2 = |rel|^2 - 2 tc (rel . d) + tc^2``, so no ``(B, K, S, 3)`` array is made.
     """
     B, K, _ = points.shape
     S = path.lengths.shape[1]
+    dev = points.device
     v = path.vertices[:, :S]  # (B, S, 3)
     d = path.dirs
     L = path.lengths
-    used = torch.arange(S, device=points.device)[None, :] < path.count.clamp_min(1)[:, None]
-    rel = points[:, :, None, :] - v[:, None, :, :]  # (B, K, S, 3)
-    t = (rel * d[:, None]).sum(-1)
-    slot0 = torch.arange(S, device=points.device)[None, :] == 0
+    idx = torch.arange(S, device=dev)[None, :]
+    used = idx < path.count.clamp_min(1)[:, None]
+    pv = torch.bmm(points, v.transpose(1, 2))  # (B, K, S)
+    t = torch.bmm(points, d.transpose(1, 2)) - (v * d).sum(-1)[:, None, :]  # rel . d
+    rel2 = (points * points).sum(-1)[:, :, None] - 2 * pv + (v * v).sum(-1)[:, None, :]
+    slot0 = idx == 0
     if path.first is not None:
         slot0 = slot0 & (path.first == 0)[:, None]
-    lo = torch.where(slot0, -math.inf, 0.0).to(points.dtype)[:, None, :]
-    last = (path.count.clamp_min(1) - 1)[:, None, None]
-    is_last = torch.arange(S, device=points.device)[None, None, :] == last
-    hi = torch.where(is_last, torch.full_like(t, math.inf), L[:, None, :].expand_as(t))
-    tc = torch.maximum(torch.minimum(t, hi), lo.expand_as(t))
-    foot = v[:, None] + tc[..., None] * d[:, None]
-    dist = torch.linalg.vector_norm(points[:, :, None, :] - foot, dim=-1)
-    dist = torch.where(used[:, None, :], dist, torch.full_like(dist, math.inf))
-    dmin, k = dist.min(-1)  # (B, K)
+    lo = torch.where(slot0, -math.inf, 0.0).to(points.dtype)  # (B, S)
+    is_last = idx == (path.count.clamp_min(1) - 1)[:, None]
+    hi = torch.where(is_last, math.inf, L)  # (B, S)
+    tc = torch.maximum(torch.minimum(t, hi[:, None, :]), lo[:, None, :])
+    dist2 = (rel2 - 2 * tc * t + tc * tc).clamp_min(0.0)
+    dist2 = torch.where(used[:, None, :], dist2, math.inf)
+    dmin2, k = dist2.min(-1)  # (B, K)
     cum = torch.cumsum(L, dim=1) - L  # arc at each segment start
     tk = tc.gather(2, k[..., None])[..., 0]
     arc = cum.gather(1, k) + tk
     if path.arc0 is not None:
         arc = arc + path.arc0[:, None]
-    dk = d.gather(1, k[..., None].expand(B, K, 3))
-    relk = rel.gather(2, k[..., None, None].expand(B, K, 1, 3))[:, :, 0]
+    kk = k[..., None].expand(B, K, 3)
+    dk = d.gather(1, kk)
+    relk = points - v.gather(1, kk)
     side = dk[..., 0] * relk[..., 1] - dk[..., 1] * relk[..., 0]
-    return Projection(seg=k, arc=arc, t=tk, side=side, dist=dmin)
+    return Projection(seg=k, arc=arc, t=tk, side=side, dist=torch.sqrt(dmin2))

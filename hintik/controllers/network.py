@@ -62,7 +62,9 @@ class HintNN(Controller):
         )
         dth = out.dtheta
         # split into the task part and the null-space part; scale the latter to the limit
-        Jp, P = damped_pinv(inp.jacobian, self.config.damping, self.config.singular_threshold)
+        P = out.null_projector
+        if P is None:
+            _, P = damped_pinv(inp.jacobian, self.config.damping, self.config.singular_threshold)
         null = (P @ dth[..., None])[..., 0]
         dth = limit_redundancy(dth - null, null, inp.max_step)
         return self._out(dth, out.iters, out.diverged)
