@@ -9,7 +9,9 @@ because pytorch-kinematics parses origins in float32 and defaults a missing
 from __future__ import annotations
 
 import io
+import logging
 import math
+import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -19,7 +21,7 @@ import pytorch_kinematics as pk
 import torch
 from lxml import etree
 
-from hintik.errors import RobotError
+from hintik.errors import RobotError, short_list
 
 __all__ = ["Arm", "Kinematics", "bundled_robots", "resolve_robot"]
 
@@ -29,6 +31,10 @@ _SUPPORTED = {
     "prismatic": "prismatic",
     "fixed": "fixed",
 }
+
+
+#: [m] joint origins beyond this are rejected: the kinematics would overflow
+_FAR = 1e9
 
 
 def _robots_dir() -> Path:
@@ -44,20 +50,89 @@ def bundled_robots() -> list[str]:
     return sorted(p.stem for p in _robots_dir().glob("*.urdf"))
 
 
+def _shown(text: object, limit: int = 80) -> str:
+    """``text`` on one line, cut to ``limit`` characters, for a message."""
+    t = " ".join(str(text).split())
+    return t if len(t) <= limit else t[: limit - 3] + "..."
+
+
 def resolve_robot(robot: str | Path) -> Path:
     """A bundled robot's name or a path to a URDF file -> the file's path."""
     p = Path(robot)
-    if p.suffix.lower() == ".urdf" or p.exists() or len(p.parts) > 1:
-        if not p.is_file():
-            raise RobotError(f"{p}: no such URDF file")
-        return p
+    try:
+        if p.suffix.lower() == ".urdf" or p.exists() or len(p.parts) > 1:
+            if p.is_dir():
+                raise RobotError(f"{_shown(p)}: is a folder, not a URDF file")
+            if not p.is_file():
+                raise RobotError(f"{_shown(p)}: no such URDF file")
+            return p
+    except (OSError, ValueError) as exc:  # a name too long, a NUL byte, ...
+        why = getattr(exc, "strerror", None) or exc
+        raise RobotError(f"{_shown(p)}: cannot open ({why})") from None
     candidate = _robots_dir() / f"{robot}.urdf"
     if candidate.is_file():
         return candidate
     raise RobotError(
-        f"unknown robot {str(robot)!r}: not a file and not bundled; bundled robots: "
-        f"{', '.join(bundled_robots())}"
+        f"unknown robot {_shown(robot, 40)!r}: not a file and not bundled; bundled robots: "
+        f"{short_list(bundled_robots())}"
     )
+
+
+#: numeric attributes of a joint's elements, with how many numbers each holds
+_NUMBERS = {
+    "origin": (("xyz", 3), ("rpy", 3)),
+    "axis": (("xyz", 3),),
+    "limit": (("lower", 1), ("upper", 1), ("effort", 1), ("velocity", 1)),
+    "mimic": (("multiplier", 1), ("offset", 1)),
+}
+
+
+def _local(el: etree._Element) -> str | None:
+    """An element's tag without its namespace (``None`` for comments and the like)."""
+    return etree.QName(el).localname if isinstance(el.tag, str) else None
+
+
+def _check_elements(xml: etree._Element, where: str) -> None:
+    """The URDF's links and joints, checked before yourdfpy reads them.
+
+    yourdfpy's own errors do not say which joint or attribute is wrong; these do.
+    """
+    seen: dict[str, set[str]] = {"link": set(), "joint": set()}
+    for el in xml:
+        kind = _local(el)
+        if kind not in seen:
+            continue
+        name = el.get("name")
+        if not name:
+            raise RobotError(f"{where}: a <{kind}> has no name (line {el.sourceline})")
+        if name in seen[kind]:
+            raise RobotError(f"{where}: {kind} {_shown(name, 40)!r} is defined twice")
+        seen[kind].add(name)
+        if kind == "link":
+            continue
+        label = f"{where}: joint {_shown(name, 40)!r}"
+        if not el.get("type"):
+            raise RobotError(f"{label} has no type (line {el.sourceline})")
+        subs = {_local(c): c for c in el}
+        for role in ("parent", "child"):
+            if role not in subs or not subs[role].get("link"):
+                raise RobotError(f"{label} has no <{role} link=...> (line {el.sourceline})")
+        for tag, attrs in _NUMBERS.items():
+            sub = subs.get(tag)
+            for attr, count in attrs if sub is not None else ():
+                text = sub.get(attr)
+                if text is None:
+                    continue
+                try:
+                    ok = len([float(v) for v in text.split()]) == count
+                except ValueError:
+                    ok = False
+                if not ok:
+                    what = "a number" if count == 1 else f"{count} numbers"
+                    raise RobotError(
+                        f'{label}: <{tag} {attr}="{_shown(text, 20)}"> must be {what} '
+                        f"(line {sub.sourceline})"
+                    )
 
 
 @dataclass(frozen=True)
@@ -85,7 +160,8 @@ class Arm:
     """A serial arm from a URDF, with batched forward kinematics and Jacobian.
 
     Args:
-        urdf: a path to a URDF file, the URDF text as ``bytes``, or a bundled robot's name.
+        urdf: a path to a URDF file, the URDF text (``bytes``, or a ``str`` starting
+            with ``<``), or a bundled robot's name.
         end_link: the end link; by default the chain's single leaf.
         root_link: the root link; by default the URDF's root.
         dtype: dtype of the reference chain (float64 by default); calls follow their input's.
@@ -103,8 +179,14 @@ class Arm:
         root_link: str | None = None,
         dtype: torch.dtype = torch.float64,
     ) -> None:
-        if isinstance(urdf, bytes):
-            data, where = urdf, "<urdf bytes>"
+        if isinstance(urdf, (bytes, bytearray)):
+            data, where = bytes(urdf), "<urdf bytes>"
+        elif isinstance(urdf, str) and urdf.lstrip().startswith("<"):
+            data, where = urdf.encode("utf-8", "surrogateescape"), "<urdf text>"
+        elif not isinstance(urdf, (str, Path)):
+            raise RobotError(
+                f"a robot is a URDF path, URDF text or a bundled name, not {type(urdf).__name__}"
+            )
         else:
             path = resolve_robot(urdf)
             where = str(path)
@@ -112,32 +194,56 @@ class Arm:
                 data = path.read_bytes()
             except OSError as exc:
                 raise RobotError(f"{where}: cannot read ({exc.strerror})") from None
+        for what, link in (("end_link", end_link), ("root_link", root_link)):
+            if link is not None and not isinstance(link, str):
+                raise RobotError(f"{where}: {what} must be a link name, not {link!r}")
         self.source = where
         self._build(data, where, end_link, root_link)
         self._dtype = dtype
         self._chains: dict[tuple[torch.dtype, str], pk.SerialChain] = {}
         self._chain(dtype, torch.device("cpu"))
+        reach = self.reach
+        if not math.isfinite(reach):
+            raise RobotError(f"{where}: the arm's link lengths are not finite")
+        if reach <= 1e-12:
+            raise RobotError(
+                f"{where}: the arm {self.root_link!r} -> {self.end_link!r} has zero length "
+                f"(every joint origin is at zero); links need a positive length"
+            )
 
     # ------------------------------------------------------------------ parsing
     def _build(self, data: bytes, where: str, end_link: str | None, root_link: str | None) -> None:
         import yourdfpy  # local: importing it pulls trimesh, which is slow to load
 
+        parser = etree.XMLParser(resolve_entities=False, no_network=True)
         try:
-            etree.fromstring(data)
+            xml = etree.fromstring(data, parser)
         except etree.XMLSyntaxError as exc:
-            raise RobotError(
-                f"{where}: not well-formed XML ({exc.msg}, line {exc.lineno})"
-            ) from None
+            msg = _shown(exc.msg or "empty", 80)
+            at = "" if "line" in msg else f", line {exc.lineno}"
+            raise RobotError(f"{where}: not well-formed XML ({msg}{at})") from None
+        if xml is None or not isinstance(xml.tag, str) or etree.QName(xml).localname != "robot":
+            tag = "nothing" if xml is None else f"<{_shown(xml.tag, 30)}>"
+            raise RobotError(f"{where}: not a URDF (the root element is {tag}, not <robot>)")
+        _check_elements(xml, where)
+        log = logging.getLogger("yourdfpy")
+        level = log.level
+        log.setLevel(logging.CRITICAL)  # its warnings would be extra stderr lines
         try:
-            urdf = yourdfpy.URDF.load(
-                io.BytesIO(data),
-                build_scene_graph=False,
-                load_meshes=False,
-                load_collision_meshes=False,
-            )
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore")  # NaN origins are reported below, by joint
+                urdf = yourdfpy.URDF.load(
+                    io.BytesIO(data),
+                    build_scene_graph=False,
+                    load_meshes=False,
+                    load_collision_meshes=False,
+                )
         except Exception as exc:  # yourdfpy raises assorted errors for bad URDF content
-            msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            lines = str(exc).strip().splitlines()
+            msg = _shown(lines[0], 100) if lines else type(exc).__name__
             raise RobotError(f"{where}: not a valid URDF ({msg})") from None
+        finally:
+            log.setLevel(level)
         robot = urdf.robot
         self.name: str = robot.name or Path(where).stem
         links = [link.name for link in robot.links]
@@ -162,40 +268,48 @@ class Arm:
         roots = [name for name in links if name not in by_child]
         if root_link is None:
             if len(roots) != 1:
-                raise RobotError(f"{where}: expected one root link, found {len(roots)}: {roots}")
+                raise RobotError(
+                    f"{where}: expected one root link, found {len(roots)}"
+                    + (f": {short_list(roots, 6)}" if roots else " (the joints form a loop)")
+                )
             root_link = roots[0]
         elif root_link not in children:
-            raise RobotError(f"{where}: unknown root link {root_link!r}; links: {', '.join(links)}")
+            raise RobotError(
+                f"{where}: unknown root link {_shown(root_link, 40)!r}; "
+                f"links: {short_list(links, 6)}"
+            )
         if end_link is None:
             leaves = [name for name in links if not children[name] and name != root_link]
             reachable = [leaf for leaf in leaves if self._path_to(leaf, root_link, by_child)]
             if len(reachable) != 1:
                 raise RobotError(
-                    f"{where}: the chain branches (leaves: {', '.join(reachable) or 'none'}); "
-                    f"name the end link with end_link="
+                    f"{where}: the chain branches (leaves: {short_list(reachable, 4) or 'none'}); "
+                    f"name the end link (end_link=, --end-link)"
                 )
             end_link = reachable[0]
         elif end_link not in children:
-            raise RobotError(f"{where}: unknown end link {end_link!r}; links: {', '.join(links)}")
+            raise RobotError(
+                f"{where}: unknown end link {_shown(end_link, 40)!r}; links: {short_list(links, 6)}"
+            )
         chain_joints = self._path_to(end_link, root_link, by_child)
         if chain_joints is None:
             raise RobotError(f"{where}: end link {end_link!r} is not below root link {root_link!r}")
         for j in chain_joints[:-1]:
             if len(children[j.child]) > 1:
-                names = ", ".join(c.name for c in children[j.child])
+                names = short_list([c.name for c in children[j.child]], 3)
                 raise RobotError(
                     f"{where}: the chain branches at link {j.child!r} "
                     f"(joints {names}) between {root_link!r} and {end_link!r}"
                 )
         if root_link != end_link and len(children[root_link]) > 1:
-            names = ", ".join(c.name for c in children[root_link])
+            names = short_list([c.name for c in children[root_link]], 3)
             raise RobotError(
                 f"{where}: the chain branches at root link {root_link!r} (joints {names})"
             )
         for j in chain_joints:
             if j.type not in _SUPPORTED:
                 raise RobotError(
-                    f"{where}: joint {j.name!r} is {j.type}; hintik supports "
+                    f"{where}: joint {j.name!r} is {_shown(j.type, 20)}; hintik supports "
                     f"revolute, continuous, prismatic and fixed joints"
                 )
             if j.mimic is not None:
@@ -211,6 +325,8 @@ class Arm:
             T = np.eye(4) if j.origin is None else np.asarray(j.origin, dtype=np.float64)
             if not np.all(np.isfinite(T)):
                 raise RobotError(f"{where}: joint {j.name!r}: origin is not finite")
+            if np.abs(T[:3, 3]).max() > _FAR:
+                raise RobotError(f"{where}: joint {j.name!r}: origin is beyond {_FAR:.0e} m")
             origins.append(T)
         self._origins = origins
         movable = [j for j in chain_joints if j.type != "fixed"]
@@ -221,12 +337,13 @@ class Arm:
         axes = []
         for j in movable:
             axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=np.float64)
-            norm = float(np.linalg.norm(axis))
-            if not np.isfinite(norm) or norm == 0.0:
+            scale = float(np.abs(axis).max()) if axis.shape == (3,) else math.nan
+            if not math.isfinite(scale) or scale == 0.0:
                 raise RobotError(
                     f"{where}: joint {j.name!r}: axis must be a non-zero finite vector"
                 )
-            axes.append(axis / norm)
+            axis = axis / scale  # scaled first: the norm of a huge or tiny axis is exact
+            axes.append(axis / np.linalg.norm(axis))
         self._axes = np.stack(axes)
         self.joint_names: list[str] = [j.name for j in movable]
         self.frame_names: list[str] = [root_link] + [j.child for j in chain_joints]
@@ -239,6 +356,8 @@ class Arm:
             else:
                 lo = -math.inf if lim.lower is None else float(lim.lower)
                 hi = math.inf if lim.upper is None else float(lim.upper)
+            if math.isnan(lo) or math.isnan(hi):
+                raise RobotError(f"{where}: joint {j.name!r}: a limit is not a number")
             if lo > hi:
                 raise RobotError(f"{where}: joint {j.name!r}: lower limit {lo} > upper limit {hi}")
             lower.append(lo)

@@ -7,6 +7,8 @@ where (file, field, joint) and, where there is a choice, the valid options.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 __all__ = [
     "HintikError",
     "RobotError",
@@ -15,7 +17,26 @@ __all__ = [
     "ConfigError",
     "UnknownNameError",
     "OutputError",
+    "short_list",
 ]
+
+
+def short_list(names: Iterable[object], limit: int = 8, more: str = "", width: int = 90) -> str:
+    """``names`` joined by commas, cut after ``limit`` names or ``width`` characters.
+
+    Keeps error messages to one short line however many choices there are: the
+    cut list ends with a count of the rest, and ``more`` (e.g. "; `hintik list`
+    shows them").
+    """
+    shown = [str(n) for n in names]
+    kept: list[str] = []
+    for n in shown:
+        if len(kept) == limit or (kept and len(", ".join([*kept, n])) > width):
+            break
+        kept.append(n)
+    if len(kept) == len(shown):
+        return ", ".join(shown)
+    return f"{', '.join(kept)}, ... ({len(shown) - len(kept)} more{more})"
 
 
 class HintikError(Exception):
@@ -41,11 +62,15 @@ class ConfigError(HintikError):
 class UnknownNameError(ConfigError):
     """A controller, hint generator, planner or robot name that is not registered."""
 
-    def __init__(self, kind: str, name: str, choices: list[str] | tuple[str, ...]) -> None:
+    def __init__(self, kind: str, name: object, choices: list[str] | tuple[str, ...]) -> None:
         self.kind = kind
-        self.name = name
+        self.name = name = str(name)
         self.choices = sorted(choices)
-        super().__init__(f"unknown {kind} {name!r}; choose one of: {', '.join(self.choices)}")
+        shown = name if len(name) <= 30 else name[:27] + "..."
+        super().__init__(
+            f"unknown {kind} {shown!r}; choose one of: "
+            f"{short_list(self.choices, 10, '; `hintik list` shows them', width=70)}"
+        )
 
 
 class OutputError(HintikError):

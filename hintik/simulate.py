@@ -98,6 +98,10 @@ class RunConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not (
+            0 <= self.seed < 2**63
+        ):
+            raise ConfigError(f"seed must be an integer in [0, 2**63), got {self.seed!r}")
         if self.max_steps < 1:
             raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
         for name in ("max_joint_step", "tracking_tol", "cone_margin"):
@@ -161,7 +165,12 @@ class Rollout:
 def _as_theta0(
     arm: Arm, theta0: Any, batch: int | None, dtype: torch.dtype, device: torch.device
 ) -> torch.Tensor:
-    t = torch.as_tensor(np.asarray(theta0, dtype=np.float64), dtype=dtype, device=device)
+    try:
+        arr = np.asarray(theta0, dtype=np.float64)
+    except (ValueError, TypeError):
+        raise PoseError(f"theta0 must be {arm.dof} numbers per episode (joints "
+                        f"{', '.join(arm.joint_names)})") from None
+    t = torch.as_tensor(arr, dtype=dtype, device=device)
     if t.ndim == 1:
         t = t.unsqueeze(0)
     if t.ndim != 2 or t.shape[1] != arm.dof:
@@ -221,7 +230,6 @@ def simulate(
     import time
 
     t_start = time.perf_counter()
-    torch.set_flush_denormal(True)  # errors -> 0 must not slow the loop down
     cfg = config or RunConfig()
     dev = torch.device(device)
     if batch is None:
@@ -387,17 +395,18 @@ def simulate(
         tip_arc = pr.arc.reshape(B, n, -1)[..., -1]
         ins_c = inside_from_arc(tip_arc, inside, cfg.hysteresis)
         big = dth.abs().amax(-1) > cfg.max_joint_step
-        if bool(big.any()):
-            # a step too big because the task alone needs it: the end of the reach (near a
-            # singular configuration), told apart from a controller's own large step
-            task_only = (damped_pinv(J) @ dp[..., None])[..., 0]
-            far = far | (big & (task_only.abs().amax(-1) > cfg.max_joint_step))
         if cfg.guard:
             err = torch.linalg.vector_norm(target - kin_c.ee, dim=-1)
             track_bad = err > cfg.tracking_tol
             out_lim = ((cand < lo) | (cand > hi)).any(-1)
         else:
             big = out_lim = track_bad = torch.zeros_like(big)
+        if bool((big | track_bad).any()):
+            # a step too big, or a target missed, because the task alone needs more than
+            # one step allows: the end of the reach (near a singular configuration), told
+            # apart from a controller's own large step
+            task_only = (damped_pinv(J) @ dp[..., None])[..., 0]
+            far = far | ((big | track_bad) & (task_only.abs().amax(-1) > cfg.max_joint_step))
         cone_bad = torch.zeros_like(big)
         if ctrl.guarded and cfg.guard:
             # only the part of a link past the mouth is in the space

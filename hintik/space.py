@@ -37,20 +37,48 @@ def bundled_spaces() -> list[str]:
     return sorted(p.stem for p in _spaces_dir().glob("*.json"))
 
 
+def _shown(text: object, limit: int = 80) -> str:
+    """``text`` on one line, cut to ``limit`` characters, for a message."""
+    t = " ".join(str(text).split())
+    return t if len(t) <= limit else t[: limit - 3] + "..."
+
+
 def resolve_space(space: str | Path) -> Path:
     """A bundled space's name or a path to a space file -> the file's path."""
+    if not isinstance(space, (str, Path)):
+        raise SpaceError(f"a space is a file path or a bundled name, not {type(space).__name__}")
     p = Path(space)
-    if p.suffix.lower() == ".json" or p.exists() or len(p.parts) > 1:
-        if not p.is_file():
-            raise SpaceError(f"{p}: no such space file")
-        return p
+    try:
+        if p.suffix.lower() == ".json" or p.exists() or len(p.parts) > 1:
+            if p.is_dir():
+                raise SpaceError(f"{_shown(p)}: is a folder, not a space file")
+            if not p.is_file():
+                raise SpaceError(f"{_shown(p)}: no such space file")
+            return p
+    except (OSError, ValueError) as exc:  # a name too long, a NUL byte, ...
+        why = getattr(exc, "strerror", None) or exc
+        raise SpaceError(f"{_shown(p)}: cannot open ({why})") from None
     candidate = _spaces_dir() / f"{space}.json"
     if candidate.is_file():
         return candidate
     raise SpaceError(
-        f"unknown space {str(space)!r}: not a file and not a bundled space "
+        f"unknown space {_shown(space, 40)!r}: not a file and not a bundled space "
         f"(`hintik list` shows the {len(bundled_spaces())} bundled spaces)"
     )
+
+
+#: [m] coordinates beyond this are rejected: arithmetic on them would overflow
+_FAR = 1e9
+
+
+def _number(value: Any) -> float | None:
+    """A JSON number as a float (``None`` for anything else; huge integers become inf)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf
 
 
 def _points(value: Any, where: str, what: str, min_points: int) -> np.ndarray:
@@ -58,15 +86,14 @@ def _points(value: Any, where: str, what: str, min_points: int) -> np.ndarray:
         raise SpaceError(f"{where}: {what} must be a list of at least {min_points} points")
     out = np.zeros((len(value), 3))
     for i, pt in enumerate(value):
-        if (
-            not isinstance(pt, list)
-            or len(pt) not in (2, 3)
-            or not all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in pt)
-        ):
+        coords = [_number(c) for c in pt] if isinstance(pt, list) else []
+        if len(coords) not in (2, 3) or any(c is None for c in coords):
             raise SpaceError(f"{where}: {what}[{i}] must be a 2-D or 3-D point [x, y(, z)]")
-        out[i, : len(pt)] = pt
+        out[i, : len(coords)] = coords
         if not np.all(np.isfinite(out[i])):
             raise SpaceError(f"{where}: {what}[{i}] is not finite")
+        if np.abs(out[i]).max() > _FAR:
+            raise SpaceError(f"{where}: {what}[{i}] is more than {_FAR:.0e} m from the origin")
     return out
 
 
@@ -98,9 +125,12 @@ class Space:
             raise SpaceError(f"{where}: missing field 'walls'")
         if "diameter" not in data:
             raise SpaceError(f"{where}: missing field 'diameter'")
-        d = data["diameter"]
-        if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d <= 0:
-            raise SpaceError(f"{where}: 'diameter' must be a finite positive number [m], got {d!r}")
+        d = _number(data["diameter"])
+        if d is None or not math.isfinite(d) or d <= 0:
+            raise SpaceError(
+                f"{where}: 'diameter' must be a finite positive number [m], "
+                f"got {_shown(repr(data['diameter']), 40)}"
+            )
         raw = data["walls"]
         if not isinstance(raw, list) or not raw:
             raise SpaceError(f"{where}: 'walls' must be a non-empty list of [[x, y], [x, y]] pairs")
@@ -120,21 +150,27 @@ class Space:
         extra = {
             k: v for k, v in data.items() if k not in ("name", "diameter", "walls", "centerline")
         }
-        return cls(name=name, diameter=float(d), walls=walls, centerline=centerline, extra=extra)
+        return cls(name=name, diameter=d, walls=walls, centerline=centerline, extra=extra)
 
     @classmethod
     def load(cls, path: str | Path) -> Space:
         """Load a space file, or a bundled space by name (``"bend45"``)."""
         p = resolve_space(path)
+        where = _shown(p)
         try:
-            text = p.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise SpaceError(f"{p}: cannot read ({exc})") from None
+            text = p.read_bytes().decode("utf-8-sig")
+        except OSError as exc:
+            raise SpaceError(f"{where}: cannot read ({exc.strerror})") from None
+        except UnicodeDecodeError as exc:
+            raise SpaceError(f"{where}: not JSON (not UTF-8 text at byte {exc.start})") from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise SpaceError(f"{p}: not JSON ({exc.msg}, line {exc.lineno})") from None
-        return cls.from_dict(data, str(p))
+            raise SpaceError(f"{where}: not JSON ({exc.msg}, line {exc.lineno})") from None
+        except (ValueError, RecursionError) as exc:  # digit limits, nesting too deep
+            msg = _shown(str(exc).splitlines()[0] if str(exc) else type(exc).__name__, 80)
+            raise SpaceError(f"{where}: not JSON ({msg})") from None
+        return cls.from_dict(data, where)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of the file format (2-D points where z = 0)."""

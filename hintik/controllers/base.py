@@ -129,7 +129,11 @@ def damped_pinv(J: torch.Tensor, damping: float | torch.Tensor = 0.0) -> torch.T
     A = J @ J.transpose(-1, -2)
     lam = torch.as_tensor(damping, dtype=J.dtype, device=J.device)
     A = A + (lam**2) * torch.eye(m, dtype=J.dtype, device=J.device)
-    return torch.linalg.solve(A, J).transpose(-1, -2)
+    X, info = torch.linalg.solve_ex(A, J)
+    bad = info != 0
+    if bool(bad.any()):  # singular J J^T (a stretched arm): the SVD pseudoinverse there
+        X = torch.where(bad[:, None, None], torch.linalg.pinv(A) @ J, X)
+    return X.transpose(-1, -2)
 
 
 def limit_redundancy(task: torch.Tensor, extra: torch.Tensor, max_step: float) -> torch.Tensor:

@@ -1,0 +1,384 @@
+"""The command line's answer to bad input: exit status 2 and at most three short
+lines on stderr, no traceback, no file left behind (issue 7); and that good input
+still runs.
+
+``main`` is called in-process (fast); one test runs ``python -m hintik.cli`` in a
+subprocess to see what a user's terminal sees.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hintik.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+START = "--theta0=165,-153,-11"  # planar3 at the mouth of the bundled tubes
+TUBE = "planar3-bend45L"
+
+
+def run_cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    """``hintik ARGS`` in-process: (exit status, stdout, stderr)."""
+    try:
+        rc = main(list(args))
+    except SystemExit as exc:  # argparse's usage errors
+        rc = exc.code if isinstance(exc.code, int) else 2
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def assert_bad_input(rc: int, err: str, *needles: str) -> None:
+    """Exit 2, at most three short lines on stderr, no traceback, naming ``needles``."""
+    lines = err.strip().splitlines()
+    assert rc == 2, err
+    assert 1 <= len(lines) <= 3, err
+    assert all(len(line) <= 200 for line in lines), err
+    assert "Traceback" not in err, err
+    assert lines[0].startswith("hintik"), err
+    for n in needles:
+        assert n in err, (n, err)
+
+
+def write(tmp_path: Path, name: str, data: str | bytes) -> str:
+    p = tmp_path / name
+    p.write_bytes(data if isinstance(data, bytes) else data.encode())
+    return str(p)
+
+
+def joint(name: str, parent: str, child: str, kind: str = "revolute", extra: str = "") -> str:
+    limit = '<limit lower="-3" upper="3" effort="1" velocity="1"/>' if kind == "revolute" else ""
+    return (
+        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="1 0 0"/><axis xyz="0 0 1"/>{limit}{extra}</joint>'
+    )
+
+
+def robot(*joints: str, links: str = "a b c d") -> str:
+    body = "".join(f'<link name="{n}"/>' for n in links.split()) + "".join(joints)
+    return f'<?xml version="1.0"?>\n<robot name="test">\n{body}\n</robot>\n'
+
+
+CHAIN3 = [joint("j1", "a", "b"), joint("j2", "b", "c"), joint("j3", "c", "d")]
+ZERO = "".join(
+    f'<joint name="j{i}" type="revolute"><parent link="{p}"/><child link="{c}"/>'
+    f'<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+    for i, (p, c) in enumerate([("a", "b"), ("b", "c"), ("c", "d")])
+)
+PLANAR3 = (ROOT / "robots" / "planar3.urdf").read_text()
+
+URDFS = {
+    "not well-formed": ("<robot name='x'><link name='a'></robot>", ("XML",)),
+    "truncated": (PLANAR3[: len(PLANAR3) // 2], ("bad.urdf",)),
+    "empty": ("", ("XML",)),
+    "not a robot": ('<link name="a"/>', ("<robot>",)),
+    "branching": (
+        robot(joint("j1", "a", "b"), joint("j2", "b", "c"), joint("j3", "b", "d")),
+        ("branches", "--end-link"),
+    ),
+    "floating": (
+        robot(joint("j1", "a", "b"), joint("free", "b", "c", "floating"), links="a b c"),
+        ("'free'", "floating"),
+    ),
+    "planar": (
+        robot(joint("j1", "a", "b"), joint("slide", "b", "c", "planar"), links="a b c"),
+        ("'slide'", "planar"),
+    ),
+    "mimic": (
+        robot(
+            joint("j1", "a", "b"),
+            joint("copy", "b", "c", extra='<mimic joint="j1"/>'),
+            links="a b c",
+        ),
+        ("'copy'", "mimic"),
+    ),
+    "zero length": (robot(ZERO), ("zero length",)),
+    "bad origin": (
+        robot(joint("j1", "a", "b", extra="").replace('xyz="1 0 0"', 'xyz="1 0"')),
+        ("'j1'", "origin"),
+    ),
+    "NaN origin": (robot(*CHAIN3).replace('xyz="1 0 0"', 'xyz="nan 0 0"', 1), ("'j1'", "origin")),
+    "undefined link": (robot(joint("j1", "a", "ghost")), ("'ghost'",)),
+}
+
+
+@pytest.mark.parametrize("case", sorted(URDFS))
+def test_bad_urdf(tmp_path: Path, capsys, case: str) -> None:
+    text, needles = URDFS[case]
+    urdf = write(tmp_path, "bad.urdf", text)
+    rc, out, err = run_cli(capsys, "run", urdf, TUBE, "--theta0=0,0,0", "--out", "r.npz")
+    assert_bad_input(rc, err, "bad.urdf", *needles)
+    assert out == ""
+
+
+def test_missing_and_unreadable_urdf(tmp_path: Path, capsys, monkeypatch) -> None:
+    rc, _, err = run_cli(capsys, "run", str(tmp_path / "absent.urdf"), TUBE, START)
+    assert_bad_input(rc, err, "absent.urdf", "no such")
+    rc, _, err = run_cli(capsys, "run", "planar9", TUBE, START)
+    assert_bad_input(rc, err, "planar9", "planar3")
+    (tmp_path / "folder.urdf").mkdir()
+    rc, _, err = run_cli(capsys, "run", str(tmp_path / "folder.urdf"), TUBE, START)
+    assert_bad_input(rc, err, "folder.urdf", "folder")
+
+    locked = write(tmp_path, "locked.urdf", PLANAR3)
+    real = Path.read_bytes
+
+    def denied(self: Path) -> bytes:
+        if self.name == "locked.urdf":
+            raise PermissionError(13, "Permission denied", str(self))
+        return real(self)
+
+    monkeypatch.setattr(Path, "read_bytes", denied)
+    rc, _, err = run_cli(capsys, "run", locked, TUBE, START)
+    assert_bad_input(rc, err, "locked.urdf", "Permission denied")
+
+
+def test_end_link(tmp_path: Path, capsys) -> None:
+    hand = robot(*CHAIN3, joint("f1", "d", "e", "fixed"), joint("f2", "d", "f", "fixed"),
+                 links="a b c d e f")  # fmt: skip
+    urdf = write(tmp_path, "hand.urdf", hand)
+    rc, _, err = run_cli(capsys, "run", urdf, TUBE, START)
+    assert_bad_input(rc, err, "branches", "--end-link")
+    rc, _, err = run_cli(capsys, "run", urdf, TUBE, START, "--end-link", "nowhere")
+    assert_bad_input(rc, err, "'nowhere'", "end link")
+    rc, _, err = run_cli(capsys, "run", urdf, TUBE, START, "--end-link", "e")
+    assert_bad_input(rc, err, "branches at link 'd'")
+    rc, out, err = run_cli(
+        capsys, "run", urdf, "planar3-deadend", START, "--end-link", "d", "--controller", "dls",
+        "--max-steps", "3", "--json",
+    )  # fmt: skip
+    assert rc == 0, err
+    assert json.loads(out.strip().splitlines()[-1])["steps"] <= 3
+
+
+GOOD_WALLS = [[[1.0, 0.5], [3.0, 0.5]], [[1.0, -0.5], [3.0, -0.5]]]
+SPACES = {
+    "not JSON": ("{not json", ("not JSON", "line")),
+    "empty": ("", ("not JSON",)),
+    "deep": ("[" * 100_000, ("not JSON",)),
+    "no walls": ({"diameter": 1.0}, ("'walls'",)),
+    "empty walls": ({"diameter": 1.0, "walls": []}, ("'walls'",)),
+    "wall not a pair": ({"diameter": 1, "walls": [[[0, 0], [1, 0], [2, 0]]]}, ("walls[0]",)),
+    "point not 2-D": ({"diameter": 1, "walls": [[[0], [1]]]}, ("walls[0][0]",)),
+    "point text": ({"diameter": 1, "walls": [[[0, 0], ["1", 0]]]}, ("walls[0][1]",)),
+    "point NaN": ('{"diameter": 1, "walls": [[[0, 0], [NaN, 0]]]}', ("walls[0][1]", "finite")),
+    "point inf": ('{"diameter": 1, "walls": [[[0, 0], [1e999, 0]]]}', ("walls[0][1]", "finite")),
+    "zero-length wall": ({"diameter": 1, "walls": [[[2, 2], [2, 2]]]}, ("walls[0]", "zero")),
+    "no diameter": ({"walls": GOOD_WALLS}, ("'diameter'",)),
+    "diameter NaN": ('{"diameter": NaN, "walls": [[[0, 0], [1, 0]]]}', ("'diameter'",)),
+    "diameter zero": ({"diameter": 0, "walls": GOOD_WALLS}, ("'diameter'",)),
+    "diameter negative": ({"diameter": -1, "walls": GOOD_WALLS}, ("'diameter'",)),
+    "diameter text": ({"diameter": "1", "walls": GOOD_WALLS}, ("'diameter'",)),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SPACES))
+def test_bad_space(tmp_path: Path, capsys, case: str) -> None:
+    data, needles = SPACES[case]
+    space = write(tmp_path, "bad.json", data if isinstance(data, str) else json.dumps(data))
+    rc, out, err = run_cli(capsys, "run", "planar3", space, START)
+    assert_bad_input(rc, err, "bad.json", *needles)
+    assert out == ""
+
+
+def test_missing_space(tmp_path: Path, capsys) -> None:
+    rc, _, err = run_cli(capsys, "run", "planar3", str(tmp_path / "absent.json"), START)
+    assert_bad_input(rc, err, "absent.json", "no such")
+    rc, _, err = run_cli(capsys, "run", "planar3", "bend99", START)
+    assert_bad_input(rc, err, "bend99", "hintik list")
+
+
+THETA0 = {
+    "too few": ("--theta0=165,-153", ("3 joints", "joint1", "got 2")),
+    "too many": ("--theta0=1,2,3,4", ("3 joints", "got 4")),
+    "empty": ("--theta0=", ("empty",)),
+    "trailing comma": ("--theta0=1,2,3,", ("value 4", "empty")),
+    "not a number": ("--theta0=165,abc,-11", ("value 2", "'abc'", "not a number")),
+    "NaN": ("--theta0=165,nan,-11", ("value 2", "not finite")),
+    "inf": ("--theta0=165,-153,1e999", ("value 3", "not finite")),
+    "outside limits": ("--theta0=165,-400,-11", ("'joint2'", "-400 deg", "limits [-360, 360]")),
+    "touching a wall": ("--theta0=0,0,0", ("touches a wall", TUBE, "link")),
+    "crossing the mouth": ("--theta0=90,-90,0", ("touches a wall",)),
+}
+
+
+@pytest.mark.parametrize("case", sorted(THETA0))
+def test_bad_theta0(tmp_path: Path, capsys, case: str) -> None:
+    arg, needles = THETA0[case]
+    out_file = tmp_path / "r.npz"
+    rc, out, err = run_cli(capsys, "run", "planar3", TUBE, arg, "--out", str(out_file))
+    assert_bad_input(rc, err, "--theta0", *needles)
+    assert not out_file.exists()
+
+
+def test_theta0_spaces_and_prismatic_metres(tmp_path: Path, capsys) -> None:
+    slider = robot(
+        joint("j1", "a", "b"),
+        joint("j2", "b", "c"),
+        '<joint name="slide" type="prismatic"><parent link="c"/><child link="d"/>'
+        '<origin xyz="1 0 0"/><axis xyz="1 0 0"/>'
+        '<limit lower="0" upper="0.5" effort="1" velocity="1"/></joint>',
+    )
+    urdf = write(tmp_path, "slider.urdf", slider)
+    rc, _, err = run_cli(capsys, "run", urdf, TUBE, "--theta0=0 0 2", "--controller", "dls")
+    assert_bad_input(rc, err, "'slide'", "2 m", "[0, 0.5] m")
+    rc, _, err = run_cli(
+        capsys, "run", urdf, "planar3-deadend", "--theta0=170, -160, 0.25", "--controller", "dls",
+        "--max-steps", "2",
+    )  # fmt: skip
+    assert rc == 0, err
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "needles"),
+    [
+        ("--controller", "hint-nnn", ("unknown controller", "'hint-nnn'", "hint-nn", "pinv")),
+        ("--hint", "fuzzy", ("unknown hint generator", "'fuzzy'", "fuzzy-paper", "path")),
+        ("--planner", "straight", ("unknown planner", "'straight'", "centered")),
+        ("--device", "gpu9", ("--device", "'gpu9'")),
+        ("--device", "cuda:7", ("--device", "'cuda:7'")),
+        ("--max-steps", "0", ("max_steps",)),
+        ("--noise", "-1", ("noise",)),
+        ("--depth", "nan", ("depth",)),
+    ],
+)
+def test_bad_option_values(tmp_path: Path, capsys, option: str, value: str, needles) -> None:
+    out_file = tmp_path / "r.npz"
+    rc, _, err = run_cli(
+        capsys, "run", "planar3", TUBE, START, option, value, "--out", str(out_file)
+    )
+    assert_bad_input(rc, err, *needles)
+    assert not out_file.exists()
+
+
+def test_output_paths_that_cannot_be_written(tmp_path: Path, capsys) -> None:
+    (tmp_path / "folder").mkdir()
+    cases = [
+        ("--out", str(tmp_path / "no" / "r.npz"), "does not exist"),
+        ("--out", str(tmp_path / "folder"), "folder"),
+        ("--plot", str(tmp_path / "no" / "r.png"), "does not exist"),
+        ("--plot", str(tmp_path / "folder"), "folder"),
+        ("--plot", str(tmp_path / "r.xyz"), "'xyz'"),
+    ]
+    for option, path, needle in cases:
+        if option == "--plot":
+            pytest.importorskip("matplotlib")
+        rc, out, err = run_cli(capsys, "run", "planar3", TUBE, START, option, path)
+        assert_bad_input(rc, err, option, needle)
+        assert out == ""  # it failed before running
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder"]
+
+
+def test_plot_without_matplotlib(tmp_path: Path, capsys, monkeypatch) -> None:
+    for mod in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")]:
+        monkeypatch.setitem(sys.modules, mod, None)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    rc, out, err = run_cli(capsys, "run", "planar3", TUBE, START, "--plot", str(tmp_path / "r.png"))
+    assert_bad_input(rc, err, "--plot", "matplotlib", "pip install")
+    assert out == ""
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        ((), ("required",)),
+        (("run",), ("required", "--theta0")),
+        (("run", "planar3", TUBE), ("--theta0",)),
+        (("run", "planar3", TUBE, "--theta0", "-165,153,11"), ("--theta0=-10,20,30",)),
+        (("run", "planar3", TUBE, START, "--seed", "x"), ("--seed",)),
+        (("run", "planar3", TUBE, START, "--seed", str(2**70)), ("--seed",)),
+        (("run", "planar3", TUBE, START, "--max-steps", "1.5"), ("--max-steps",)),
+        (("run", "planar3", TUBE, START, "--bogus"), ("--bogus",)),
+        (("fly",), ("'fly'",)),
+    ],
+)
+def test_usage_errors_are_short(capsys, args, needles) -> None:
+    rc, _, err = run_cli(capsys, *args)
+    assert_bad_input(rc, err, *needles)
+
+
+def test_internal_error_is_two_lines_not_a_traceback(capsys, monkeypatch) -> None:
+    import hintik.simulate
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("something\ninside broke")
+
+    monkeypatch.setattr(hintik.simulate, "simulate", broken)
+    monkeypatch.delenv("HINTIK_DEBUG", raising=False)
+    rc, _, err = run_cli(capsys, "run", "planar3", TUBE, START)
+    lines = err.strip().splitlines()
+    assert rc == 1 and len(lines) == 2 and "Traceback" not in err, err
+    assert "RuntimeError: something inside broke" in lines[0] and "HINTIK_DEBUG" in lines[1]
+    monkeypatch.setenv("HINTIK_DEBUG", "1")
+    with pytest.raises(RuntimeError, match="inside broke"):
+        main(["run", "planar3", TUBE, START])
+
+
+# ---------------------------------------------------------------- good input
+
+
+def test_list(capsys) -> None:
+    rc, out, _ = run_cli(capsys, "list", "--json")
+    assert rc == 0
+    info = json.loads(out)
+    assert "planar3" in info["robots"] and "hint-nn" in info["controllers"]
+    assert "path" in info["hints"] and TUBE in info["spaces"]
+
+
+def test_a_run_that_goes_wrong_exits_0_with_a_truthful_status(tmp_path: Path, capsys) -> None:
+    out_file = tmp_path / "r.npz"
+    rc, out, err = run_cli(
+        capsys, "run", "planar3", "planar3-deadend", START, "--controller", "pinv",
+        "--out", str(out_file), "--json",
+    )  # fmt: skip
+    assert rc == 0 and err == "", err
+    s = json.loads(out.strip().splitlines()[-1])
+    assert (s["status"], s["reason"]) == ("blocked", "dead_end")
+    with np.load(out_file) as z:
+        assert str(z["status"]) == "blocked" and str(z["reason"]) == "dead_end"
+        for key in ("theta", "joints", "target"):
+            assert np.all(np.isfinite(z[key])), key
+
+
+def test_a_run_with_a_plot(tmp_path: Path, capsys) -> None:
+    pytest.importorskip("matplotlib")
+    straight = {
+        "name": "straight",
+        "diameter": 1.0,
+        "walls": [[[1.0, 0.5], [6.0, 0.5]], [[1.0, -0.5], [6.0, -0.5]]],
+    }
+    space = write(tmp_path, "straight.json", json.dumps(straight))
+    plot = tmp_path / "r.png"
+    rc, out, err = run_cli(
+        capsys, "run", "planar3", space, "--theta0=30,-60,30", "--controller", "pinv",
+        "--plot", str(plot),
+    )  # fmt: skip
+    assert rc == 0, err
+    assert "blocked (reach)" in out and plot.stat().st_size > 0
+
+
+def test_subprocess_bad_input_exits_2_without_traceback(tmp_path: Path) -> None:
+    """What a terminal sees: no traceback, no warnings from numpy or yourdfpy."""
+    urdf = write(tmp_path, "nan.urdf", PLANAR3.replace('xyz="1.0 0 0"', 'xyz="nan 0 0"', 1))
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
+    env.pop("HINTIK_DEBUG", None)
+    p = subprocess.run(
+        [sys.executable, "-m", "hintik.cli", "run", urdf, TUBE, START],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=120,
+    )
+    assert p.returncode == 2, p.stderr
+    assert p.stdout == ""
+    assert p.stderr.count("\n") == 1, p.stderr
+    assert "Traceback" not in p.stderr and "Warning" not in p.stderr
+    assert p.stderr.startswith("hintik: error: ") and "nan.urdf" in p.stderr
+    assert "'joint2'" in p.stderr and "origin" in p.stderr
