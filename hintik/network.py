@@ -131,6 +131,9 @@ class NetworkConfig:
             (section 5: 1).
         max_step: an episode whose output ``|dtheta|`` exceeds this [rad], or is not
             finite, is flagged as diverged.
+        restore_diverged: give a diverged episode back the weights it had at the start of
+            the call (costs a copy of every weight per call; a closed loop that ends a
+            diverged episode can turn it off).
     """
 
     hidden: tuple[int, int] = (30, 30)
@@ -147,6 +150,7 @@ class NetworkConfig:
     angle_unit: AngleUnit | None = None
     init_scale: float = 1.0
     max_step: float = 100.0
+    restore_diverged: bool = True
 
     def __post_init__(self) -> None:
         if self.variant not in _VARIANTS:
@@ -593,17 +597,23 @@ class HintNetwork(nn.Module):
 
     def _take_step(self, step: WeightStep, active: Tensor) -> None:
         """Eq. (33): ``D(k) = alpha D(k-1) + eta G``, ``weight += D(k)``, on active rows."""
+        # an inactive row gets no change (its G may even be non-finite: where, not a factor)
         a = active[:, None, None]
         eta = self.eta[:, None, None]
-        alpha = self.alpha[:, None, None]
+        momentum = bool((self.alpha != 0).any())
+        keep = torch.where(active, self.alpha, 1.0)[:, None, None]  # inactive: D stays
         for w, d, g in (
             (self.U, self.dU, step.U),
             (self.V, self.dV, step.V),
             (self.W, self.dW, step.W),
         ):
-            new_d = torch.where(a, alpha * d + eta * g, d)
-            w.copy_(torch.where(a, w + new_d, w))
-            d.copy_(new_d)
+            step_ = torch.where(a, eta * g, 0.0)
+            if momentum:
+                d.mul_(keep).add_(step_)  # D(k) = alpha D(k-1) + eta G on active rows
+                w.add_(torch.where(a, d, 0.0))
+            else:  # alpha = 0 everywhere: D(k) = eta G
+                d.copy_(torch.where(a, step_, d))
+                w.add_(step_)
 
     def directions(self, dp: Tensor, dtheta_h: Tensor, J: Tensor) -> WeightStep:
         """Hand-derived descent directions ``-dE/d(U, V, W)`` at the current weights.
@@ -716,7 +726,11 @@ class HintNetwork(nn.Module):
         prob = self._problem(dp, dtheta_h, J)
         running = self._active(active) & ~prob.bad
         started = running.clone()
-        saved = tuple(t.clone() for t in (self.U, self.V, self.W, self.dU, self.dV, self.dW))
+        saved = (
+            tuple(t.clone() for t in (self.U, self.V, self.W, self.dU, self.dV, self.dW))
+            if cfg.restore_diverged
+            else None
+        )
         c = self._unit
         max_iters = int(cfg.resolved("max_iters"))  # type: ignore[call-overload]
         iters = torch.zeros(self.batch, dtype=torch.int64, device=self.U.device)
@@ -742,7 +756,7 @@ class HintNetwork(nn.Module):
             iters += running.to(torch.int64)
         # Diverged episodes get their weights back; their step is zero.
         restore = diverged & started
-        if bool(restore.any()):
+        if saved is not None and bool(restore.any()):
             for t, s in zip(
                 (self.U, self.V, self.W, self.dU, self.dV, self.dW), saved, strict=True
             ):

@@ -42,6 +42,9 @@ class HintNN(Controller):
         if not 0 < self.gain <= 1:
             raise ConfigError(f"controller {self.name!r}: gain must be in (0, 1], got {gain}")
         self.network_options = network
+        # the loop ends a diverged episode: no need to copy every weight each step to
+        # give it back its old weights
+        network.setdefault("restore_diverged", False)
         self.config = NetworkConfig(variant=self.variant, **network)
 
     def reset(
