@@ -8,7 +8,13 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["cast_rays", "segment_distance", "point_segment_distance", "segments_intersect"]
+__all__ = [
+    "cast_rays",
+    "segment_distance",
+    "segment_distance_2d",
+    "point_segment_distance",
+    "segments_intersect",
+]
 
 _EPS = 1e-12
 
@@ -127,3 +133,31 @@ def segments_intersect(
 ) -> torch.Tensor:
     """True where the segments touch (distance <= ``tol``) (broadcasting, dim 3)."""
     return segment_distance(p0, p1, q0, q1) <= tol
+
+
+def segment_distance_2d(p0: torch.Tensor, p1: torch.Tensor, q0: torch.Tensor, q1: torch.Tensor
+                        ) -> torch.Tensor:
+    """Minimum distance between segments in the x-y plane (broadcasting, last dim >= 2).
+
+    Zero where they cross (strict orientation test); otherwise the smallest of the four
+    end-point-to-segment distances, which is exact for non-crossing planar segments.
+    Collinear or touching segments fall to the end-point distances. Cheaper than
+    :func:`segment_distance` for planar arms among planar walls.
+    """
+    p0, p1, q0, q1 = p0[..., :2], p1[..., :2], q0[..., :2], q1[..., :2]
+    d1 = p1 - p0
+    d2 = q1 - q0
+
+    def cross(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
+        return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+    o1 = cross(d1, q0 - p0)
+    o2 = cross(d1, q1 - p0)
+    o3 = cross(d2, p0 - q0)
+    o4 = cross(d2, p1 - q0)
+    crossing = (o1 * o2 < 0) & (o3 * o4 < 0)
+    best = torch.minimum(
+        torch.minimum(point_segment_distance(p0, q0, q1), point_segment_distance(p1, q0, q1)),
+        torch.minimum(point_segment_distance(q0, p0, p1), point_segment_distance(q1, p0, p1)),
+    )
+    return torch.where(crossing, torch.zeros_like(best), best)

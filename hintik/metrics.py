@@ -19,19 +19,24 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from hintik.geometry import segment_distance
+from hintik.geometry import segment_distance, segment_distance_2d
 
 __all__ = ["clearance", "swept_clearance", "EpisodeMetrics", "episode_metrics"]
 
 
 def clearance(
-    points: torch.Tensor, walls: torch.Tensor, wall_mask: torch.Tensor | None
+    points: torch.Tensor,
+    walls: torch.Tensor,
+    wall_mask: torch.Tensor | None,
+    *,
+    planar: bool = False,
 ) -> torch.Tensor:
     """Minimum distance between the arm's link segments and the walls.
 
     Args:
         points: ``(B, F, 3)`` [m] frame origins (consecutive points are link segments).
         walls: ``(B, W, 2, 3)`` [m]; wall_mask: ``(B, W)`` bool or None.
+        planar: every point and wall lies in z = 0 (the 2-D kernel is used).
 
     Returns:
         ``(B,)`` [m]; 0 where a link touches or crosses a wall.
@@ -40,7 +45,8 @@ def clearance(
     p1 = points[:, 1:, None, :]
     q0 = walls[:, None, :, 0, :]
     q1 = walls[:, None, :, 1, :]
-    d = segment_distance(p0, p1, q0, q1)  # (B, F-1, W)
+    kernel = segment_distance_2d if planar else segment_distance
+    d = kernel(p0, p1, q0, q1)  # (B, F-1, W)
     if wall_mask is not None:
         d = torch.where(wall_mask[:, None, :], d, torch.full_like(d, math.inf))
     return d.flatten(1).amin(-1)
@@ -58,6 +64,7 @@ def swept_clearance(
     *,
     resolution: float = 1e-5,
     max_depth: int = 12,
+    planar: bool = False,
 ) -> torch.Tensor:
     """Certified lower bound of the clearance along the joint-space segment a -> b.
 
@@ -90,7 +97,8 @@ def swept_clearance(
         if idx.numel() == 0:
             break
         tm = 0.5 * (ta + tb)
-        cm = clearance(fk(tm), walls[idx], None if wall_mask is None else wall_mask[idx])
+        cm = clearance(fk(tm), walls[idx], None if wall_mask is None else wall_mask[idx],
+                       planar=planar)
         best.scatter_reduce_(0, idx, cm, reduce="amin")
         # children: (ta, tm), (tm, tb)
         ta2 = torch.cat([ta, tm])

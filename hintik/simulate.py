@@ -272,7 +272,9 @@ def simulate(
     base = None
 
     kin = arm.kinematics(th)
-    c0 = clearance(kin.points, walls, wmask)
+    # a planar arm among walls in z = 0: clearance in 2-D (same distances, fewer operations)
+    planar = arm.is_planar and bool((walls[..., 2] == 0).all())
+    c0 = clearance(kin.points, walls, wmask, planar=planar)
     if check_start and bool((c0 <= 0).any()):
         b = int(torch.nonzero(c0 <= 0)[0])
         raise PoseError(
@@ -430,9 +432,11 @@ def simulate(
         reason = torch.where(blocked, why, reason)
         status = torch.where(diverged, torch.full_like(status, _DIVERGED), status)
         # ---- apply, then the evaluation's collision check of the motion
-        c_b = clearance(kin_c.points, walls, wmask)
+        c_b = clearance(kin_c.points, walls, wmask, planar=planar)
         clr = torch.where(
-            ok, swept_clearance(arm.fk, th, cand, c_cur, c_b, radius, walls, wmask), c_cur
+            ok,
+            swept_clearance(arm.fk, th, cand, c_cur, c_b, radius, walls, wmask, planar=planar),
+            c_cur,
         )
         hit = ok & (clr <= 0)
         status = torch.where(hit, torch.full_like(status, _COLLIDED), status)

@@ -383,3 +383,27 @@ def test_segments_intersect_for_crossing_segments() -> None:
     # and apart segments do not
     assert not bool(segments_intersect(*(torch.tensor(v, dtype=T) for v in (
         [0, 0, 0], [1, 0, 0], [0, 0.1, 0], [1, 0.1, 0]))))
+
+
+def test_planar_segment_distance_equals_the_3d_kernel() -> None:
+    """The 2-D kernel (crossing test + end points) against the general 3-D one, including
+    crossing, touching, collinear (overlapping and apart) and degenerate segments."""
+    from hintik.geometry import segment_distance_2d
+
+    rng = np.random.default_rng(3)
+    p = rng.uniform(-1, 1, size=(400, 4, 2))
+    special = np.array([
+        [[0, 0], [2, 0], [1, -1], [1, 1]],      # crossing
+        [[0, 0], [2, 0], [1, 0], [1, 1]],       # touching (T)
+        [[0, 0], [2, 0], [1, 0], [3, 0]],       # collinear, overlapping
+        [[0, 0], [1, 0], [2, 0], [3, 0]],       # collinear, apart
+        [[0, 0], [0, 0], [1, 1], [2, 1]],       # degenerate point
+        [[0, 0], [1, 1], [0, 1e-9], [1, 1 + 1e-9]],  # almost on top, parallel
+    ], dtype=float)
+    p = np.concatenate([p, special])
+    z = np.zeros(p.shape[:-1] + (1,))
+    p3 = torch.tensor(np.concatenate([p, z], axis=-1))
+    got = segment_distance_2d(p3[:, 0], p3[:, 1], p3[:, 2], p3[:, 3])
+    ref = segment_distance(p3[:, 0], p3[:, 1], p3[:, 2], p3[:, 3])
+    np.testing.assert_allclose(got.numpy(), ref.numpy(), atol=1e-12)
+    assert got[-6].item() == 0.0  # a crossing is exactly 0
