@@ -29,7 +29,7 @@ from typing import Any, ClassVar
 import torch
 
 from hintik.errors import ConfigError, UnknownNameError
-from hintik.planner import Path, Projection, project
+from hintik.planner import Path, Projection, Segments, project
 
 __all__ = [
     "HintContext",
@@ -66,6 +66,7 @@ class HintContext:
         axis_sign: ``(n,)`` +1 / -1, the sign of each joint axis along z.
         psi_max: ``(B, n)`` [rad] eq. (3).
         tips: the links' tips (``joints[:, 1:]``) projected on ``path``, if already known.
+        segs: ``path``'s :class:`~hintik.planner.Segments`, if already built.
     """
 
     theta: torch.Tensor
@@ -78,9 +79,15 @@ class HintContext:
     psi_max: torch.Tensor
     tips: Projection | None = None
 
+    segs: Segments | None = None
+
+    def segments(self) -> Segments:
+        """The path's per-segment table (built once per step by the loop)."""
+        return self.segs if self.segs is not None else Segments.of(self.path)
+
     def tip_projection(self) -> Projection:
         """The tips' projection on the path (computed once per step by the loop)."""
-        return self.tips if self.tips is not None else project(self.path, self.joints[:, 1:])
+        return self.tips if self.tips is not None else project(self.segments(), self.joints[:, 1:])
 
 
 def link_angles(joints: torch.Tensor) -> torch.Tensor:
@@ -131,7 +138,7 @@ def links_inside(path: Path, joints: torch.Tensor, previous: torch.Tensor | None
 
 
 def place_behind(
-    path: Path, point: torch.Tensor, arc: torch.Tensor, length: torch.Tensor
+    path: Path | Segments, point: torch.Tensor, arc: torch.Tensor, length: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The point of the path behind ``point`` at Euclidean distance ``length``.
 
@@ -140,41 +147,30 @@ def place_behind(
     and keeps the one with the largest arc length below ``arc``.
 
     Args:
+        path: the path, or its :class:`~hintik.planner.Segments` (shared within a step).
         point: ``(B, 3)`` [m] on the path at arc length ``arc`` ``(B,)``; length: ``(B,)`` [m].
 
     Returns:
         ``(q (B, 3), arc_q (B,))``; where none exists, q lies straight behind ``point``
         along the first segment's direction.
     """
-    S = path.lengths.shape[1]
-    v = path.vertices[:, :S]
-    d = path.dirs
-    L = path.lengths
-    w = v - point[:, None, :]
-    bw = (d * w).sum(-1)
+    g = path if isinstance(path, Segments) else Segments.of(path)
+    w = g.v - point[:, None, :]
+    bw = (g.d * w).sum(-1)
     disc = bw**2 - (w * w).sum(-1) + length[:, None] ** 2
     sq = torch.sqrt(disc.clamp_min(0))
     t = torch.stack([-bw - sq, -bw + sq], dim=-1)  # (B, S, 2): both circle-line roots
-    cum = torch.cumsum(L, dim=1) - L
-    if path.arc0 is not None:
-        cum = cum + path.arc0[:, None]
-    idx = torch.arange(S, device=point.device)[None, :]
-    used = (idx < path.count.clamp_min(1)[:, None]) & (disc >= 0)
-    slot0 = idx == 0
-    if path.first is not None:
-        slot0 = slot0 & (path.first == 0)[:, None]
-    lo = torch.where(slot0, torch.full_like(L, -math.inf), torch.zeros_like(L))
-    a = cum[..., None] + t
-    valid = (used[..., None] & (t >= lo[..., None] - 1e-12) & (t <= L[..., None] + 1e-12)
-             & (a < arc[:, None, None] - 1e-9))
-    a = torch.where(valid, a, torch.full_like(a, -math.inf)).reshape(a.shape[0], -1)
+    a = g.cum[..., None] + t
+    valid = ((g.used & (disc >= 0))[..., None] & (t >= g.lo[..., None] - 1e-12)
+             & (t <= g.L[..., None] + 1e-12) & (a < arc[:, None, None] - 1e-9))
+    a = torch.where(valid, a, -math.inf).reshape(a.shape[0], -1)
     best_arc, kk = a.max(-1)
     best_t = t.reshape(t.shape[0], -1).gather(1, kk[:, None])[:, 0]
     best_k = kk // 2
     found = torch.isfinite(best_arc)
     ar = torch.arange(point.shape[0], device=point.device)
-    q = v[ar, best_k] + best_t[:, None] * d[ar, best_k]
-    fallback = point - length[:, None] * d[:, 0]
+    q = g.v[ar, best_k] + best_t[:, None] * g.d[ar, best_k]
+    fallback = point - length[:, None] * g.d[:, 0]
     q = torch.where(found[:, None], q, fallback)
     return q, torch.where(found, best_arc, arc - length)
 
@@ -237,11 +233,10 @@ class PathHint(HintGenerator):
         n = ctx.theta.shape[1]
         tip = ctx.target
         tip_arc = ctx.path.travelled.clone()
+        g = ctx.segments()
         out = []
         for j in range(n - 1, -1, -1):
-            base, base_arc = place_behind(
-                ctx.path, tip, tip_arc, ctx.link_lengths[j].expand(tip.shape[0])
-            )
+            base, base_arc = place_behind(g, tip, tip_arc, ctx.link_lengths[j].expand(tip.shape[0]))
             d = tip - base
             out.append(torch.atan2(d[:, 1], d[:, 0]))
             tip, tip_arc = base, base_arc

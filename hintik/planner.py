@@ -40,6 +40,7 @@ __all__ = [
     "psi_max",
     "signed_angle",
     "window",
+    "Segments",
 ]
 
 PLANNERS = ("centered", "bisector")
@@ -395,41 +396,66 @@ def window(path: Path, size: int) -> Path:
     )
 
 
-def project(path: Path, points: torch.Tensor) -> Projection:
+@dataclass(frozen=True)
+class Segments:
+    """The per-segment quantities every projection of one step shares (built once a step).
+
+    Attributes:
+        v, d: ``(B, S, 3)`` segment starts and unit directions; L, cum: ``(B, S)`` [m] lengths
+        and global arc length at each start; lo, hi: ``(B, S)`` [m] the parameter range of
+        each segment (the path's first slot extends backward, its last forward); used:
+        ``(B, S)`` bool; vd, vv: ``(B, S)`` v.d and v.v.
+    """
+
+    v: torch.Tensor
+    d: torch.Tensor
+    L: torch.Tensor
+    cum: torch.Tensor
+    lo: torch.Tensor
+    hi: torch.Tensor
+    used: torch.Tensor
+    vd: torch.Tensor
+    vv: torch.Tensor
+
+    @classmethod
+    def of(cls, path: Path) -> Segments:
+        S = path.lengths.shape[1]
+        v = path.vertices[:, :S]
+        d = path.dirs
+        L = path.lengths
+        idx = torch.arange(S, device=L.device)[None, :]
+        count = path.count.clamp_min(1)[:, None]
+        slot0 = idx == 0
+        if path.first is not None:
+            slot0 = slot0 & (path.first == 0)[:, None]
+        cum = torch.cumsum(L, dim=1) - L
+        if path.arc0 is not None:
+            cum = cum + path.arc0[:, None]
+        return cls(v=v, d=d, L=L, cum=cum, lo=torch.where(slot0, -math.inf, 0.0).to(L.dtype),
+                   hi=torch.where(idx == count - 1, math.inf, L), used=idx < count,
+                   vd=(v * d).sum(-1), vv=(v * v).sum(-1))
+
+
+def project(path: Path | Segments, points: torch.Tensor) -> Projection:
     """Project ``points`` ``(B, K, 3)`` onto the segments planned so far (the controller's view).
 
     ``seg`` indexes ``path``'s own slots (a :func:`window`'s when given one); ``arc`` is global.
     Works on ``(B, K, S)`` arrays only: with ``rel = p - v`` and a unit direction ``d``,
     ``|rel - tc d|^2 = |rel|^2 - 2 tc (rel . d) + tc^2``, so no ``(B, K, S, 3)`` array is made.
     """
+    g = path if isinstance(path, Segments) else Segments.of(path)
     B, K, _ = points.shape
-    S = path.lengths.shape[1]
-    dev = points.device
-    v = path.vertices[:, :S]  # (B, S, 3)
-    d = path.dirs
-    L = path.lengths
-    idx = torch.arange(S, device=dev)[None, :]
-    used = idx < path.count.clamp_min(1)[:, None]
-    pv = torch.bmm(points, v.transpose(1, 2))  # (B, K, S)
-    t = torch.bmm(points, d.transpose(1, 2)) - (v * d).sum(-1)[:, None, :]  # rel . d
-    rel2 = (points * points).sum(-1)[:, :, None] - 2 * pv + (v * v).sum(-1)[:, None, :]
-    slot0 = idx == 0
-    if path.first is not None:
-        slot0 = slot0 & (path.first == 0)[:, None]
-    lo = torch.where(slot0, -math.inf, 0.0).to(points.dtype)  # (B, S)
-    is_last = idx == (path.count.clamp_min(1) - 1)[:, None]
-    hi = torch.where(is_last, math.inf, L)  # (B, S)
-    tc = torch.maximum(torch.minimum(t, hi[:, None, :]), lo[:, None, :])
+    t = torch.bmm(points, g.d.transpose(1, 2)) - g.vd[:, None, :]  # rel . d: (B, K, S)
+    rel2 = ((points * points).sum(-1)[:, :, None] - 2 * torch.bmm(points, g.v.transpose(1, 2))
+            + g.vv[:, None, :])
+    tc = torch.maximum(torch.minimum(t, g.hi[:, None, :]), g.lo[:, None, :])
     dist2 = (rel2 - 2 * tc * t + tc * tc).clamp_min(0.0)
-    dist2 = torch.where(used[:, None, :], dist2, math.inf)
+    dist2 = torch.where(g.used[:, None, :], dist2, math.inf)
     dmin2, k = dist2.min(-1)  # (B, K)
-    cum = torch.cumsum(L, dim=1) - L  # arc at each segment start
     tk = tc.gather(2, k[..., None])[..., 0]
-    arc = cum.gather(1, k) + tk
-    if path.arc0 is not None:
-        arc = arc + path.arc0[:, None]
+    arc = g.cum.gather(1, k) + tk
     kk = k[..., None].expand(B, K, 3)
-    dk = d.gather(1, kk)
-    relk = points - v.gather(1, kk)
+    dk = g.d.gather(1, kk)
+    relk = points - g.v.gather(1, kk)
     side = dk[..., 0] * relk[..., 1] - dk[..., 1] * relk[..., 0]
     return Projection(seg=k, arc=arc, t=tk, side=side, dist=torch.sqrt(dmin2))

@@ -36,6 +36,7 @@ from hintik.hints import HintContext, HintGenerator, inside_from_arc, make_hint
 from hintik.metrics import clearance, swept_clearance
 from hintik.planner import (
     PlannerConfig,
+    Segments,
     advance,
     append_segment,
     new_path,
@@ -351,9 +352,10 @@ def simulate(
         path = advance(path, pcfg, go)
         target = path.target
         win = window(path, n_win)
+        segs = Segments.of(win)  # shared by every projection of this step
         far = active & (torch.linalg.vector_norm(target - base, dim=-1) > reach * (1 - 1e-9))
         # ---- hint
-        tips = project(win, joints[:, 1:])
+        tips = project(segs, joints[:, 1:])
         inside = inside_from_arc(tips.arc, inside, cfg.hysteresis)
         theta_h = nan_n
         dth_h = None
@@ -368,6 +370,7 @@ def simulate(
                 axis_sign=sign,
                 psi_max=pmax,
                 tips=tips,
+                segs=segs,
             )
             theta_h = hintgen(ctx)
             dth_h = theta_h - th
@@ -393,7 +396,7 @@ def simulate(
         kin_c = arm.kinematics(cand)
         jc = kin_c.points[:, jf]
         pts = jc[:, :-1, None] + samples[None, None, :, None] * (jc[:, 1:] - jc[:, :-1])[:, :, None]
-        pr = project(win, pts.reshape(B, -1, 3))  # 9 points per link, the tip last
+        pr = project(segs, pts.reshape(B, -1, 3))  # 9 points per link, the tip last
         tip_arc = pr.arc.reshape(B, n, -1)[..., -1]
         ins_c = inside_from_arc(tip_arc, inside, cfg.hysteresis)
         big = dth.abs().amax(-1) > cfg.max_joint_step
