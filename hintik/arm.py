@@ -21,7 +21,7 @@ import pytorch_kinematics as pk
 import torch
 from lxml import etree
 
-from hintik.errors import RobotError, short_list
+from hintik.errors import RobotError, resolve_file, short_list, shown
 
 __all__ = ["Arm", "Kinematics", "bundled_robots", "resolve_robot"]
 
@@ -50,32 +50,11 @@ def bundled_robots() -> list[str]:
     return sorted(p.stem for p in _robots_dir().glob("*.urdf"))
 
 
-def _shown(text: object, limit: int = 80) -> str:
-    """``text`` on one line, cut to ``limit`` characters, for a message."""
-    t = " ".join(str(text).split())
-    return t if len(t) <= limit else t[: limit - 3] + "..."
-
-
 def resolve_robot(robot: str | Path) -> Path:
     """A bundled robot's name or a path to a URDF file -> the file's path."""
-    p = Path(robot)
-    try:
-        if p.suffix.lower() == ".urdf" or p.exists() or len(p.parts) > 1:
-            if p.is_dir():
-                raise RobotError(f"{_shown(p)}: is a folder, not a URDF file")
-            if not p.is_file():
-                raise RobotError(f"{_shown(p)}: no such URDF file")
-            return p
-    except (OSError, ValueError) as exc:  # a name too long, a NUL byte, ...
-        why = getattr(exc, "strerror", None) or exc
-        raise RobotError(f"{_shown(p)}: cannot open ({why})") from None
-    candidate = _robots_dir() / f"{robot}.urdf"
-    if candidate.is_file():
-        return candidate
-    raise RobotError(
-        f"unknown robot {_shown(robot, 40)!r}: not a file and not bundled; bundled robots: "
-        f"{short_list(bundled_robots())}"
-    )
+    return resolve_file(robot, folder=_robots_dir(), suffix=".urdf", kind="URDF",
+                        error=RobotError,
+                        unknown_hint=f"bundled robots: {short_list(bundled_robots())}")
 
 
 #: numeric attributes of a joint's elements, with how many numbers each holds
@@ -106,11 +85,11 @@ def _check_elements(xml: etree._Element, where: str) -> None:
         if not name:
             raise RobotError(f"{where}: a <{kind}> has no name (line {el.sourceline})")
         if name in seen[kind]:
-            raise RobotError(f"{where}: {kind} {_shown(name, 40)!r} is defined twice")
+            raise RobotError(f"{where}: {kind} {shown(name, 40)!r} is defined twice")
         seen[kind].add(name)
         if kind == "link":
             continue
-        label = f"{where}: joint {_shown(name, 40)!r}"
+        label = f"{where}: joint {shown(name, 40)!r}"
         if not el.get("type"):
             raise RobotError(f"{label} has no type (line {el.sourceline})")
         subs = {_local(c): c for c in el}
@@ -130,7 +109,7 @@ def _check_elements(xml: etree._Element, where: str) -> None:
                 if not ok:
                     what = "a number" if count == 1 else f"{count} numbers"
                     raise RobotError(
-                        f'{label}: <{tag} {attr}="{_shown(text, 20)}"> must be {what} '
+                        f'{label}: <{tag} {attr}="{shown(text, 20)}"> must be {what} '
                         f"(line {sub.sourceline})"
                     )
 
@@ -219,11 +198,11 @@ class Arm:
         try:
             xml = etree.fromstring(data, parser)
         except etree.XMLSyntaxError as exc:
-            msg = _shown(exc.msg or "empty", 80)
+            msg = shown(exc.msg or "empty", 80)
             at = "" if "line" in msg else f", line {exc.lineno}"
             raise RobotError(f"{where}: not well-formed XML ({msg}{at})") from None
         if xml is None or not isinstance(xml.tag, str) or etree.QName(xml).localname != "robot":
-            tag = "nothing" if xml is None else f"<{_shown(xml.tag, 30)}>"
+            tag = "nothing" if xml is None else f"<{shown(xml.tag, 30)}>"
             raise RobotError(f"{where}: not a URDF (the root element is {tag}, not <robot>)")
         _check_elements(xml, where)
         log = logging.getLogger("yourdfpy")
@@ -240,7 +219,7 @@ class Arm:
                 )
         except Exception as exc:  # yourdfpy raises assorted errors for bad URDF content
             lines = str(exc).strip().splitlines()
-            msg = _shown(lines[0], 100) if lines else type(exc).__name__
+            msg = shown(lines[0], 100) if lines else type(exc).__name__
             raise RobotError(f"{where}: not a valid URDF ({msg})") from None
         finally:
             log.setLevel(level)
@@ -275,7 +254,7 @@ class Arm:
             root_link = roots[0]
         elif root_link not in children:
             raise RobotError(
-                f"{where}: unknown root link {_shown(root_link, 40)!r}; "
+                f"{where}: unknown root link {shown(root_link, 40)!r}; "
                 f"links: {short_list(links, 6)}"
             )
         if end_link is None:
@@ -289,7 +268,7 @@ class Arm:
             end_link = reachable[0]
         elif end_link not in children:
             raise RobotError(
-                f"{where}: unknown end link {_shown(end_link, 40)!r}; links: {short_list(links, 6)}"
+                f"{where}: unknown end link {shown(end_link, 40)!r}; links: {short_list(links, 6)}"
             )
         chain_joints = self._path_to(end_link, root_link, by_child)
         if chain_joints is None:
@@ -309,7 +288,7 @@ class Arm:
         for j in chain_joints:
             if j.type not in _SUPPORTED:
                 raise RobotError(
-                    f"{where}: joint {j.name!r} is {_shown(j.type, 20)}; hintik supports "
+                    f"{where}: joint {j.name!r} is {shown(j.type, 20)}; hintik supports "
                     f"revolute, continuous, prismatic and fixed joints"
                 )
             if j.mimic is not None:

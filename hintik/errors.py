@@ -8,6 +8,7 @@ where (file, field, joint) and, where there is a choice, the valid options.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from pathlib import Path
 
 __all__ = [
     "HintikError",
@@ -18,6 +19,8 @@ __all__ = [
     "UnknownNameError",
     "OutputError",
     "short_list",
+    "shown",
+    "resolve_file",
 ]
 
 
@@ -75,3 +78,39 @@ class UnknownNameError(ConfigError):
 
 class OutputError(HintikError):
     """An output path that cannot be written."""
+
+
+def shown(text: object, limit: int = 80) -> str:
+    """``text`` on one line, cut to ``limit`` characters, for a message."""
+    t = " ".join(str(text).split())
+    return t if len(t) <= limit else t[: limit - 3] + "..."
+
+
+def resolve_file(name: object, *, folder: Path, suffix: str, kind: str,
+                 error: type[HintikError], unknown_hint: str) -> Path:
+    """A bundled resource's name (``folder / name + suffix``) or a path -> the file's path.
+
+    Args:
+        name: what the user gave.
+        folder: where the bundled files lie; suffix: their extension (``".urdf"``).
+        kind: a word for messages (``"URDF"``, ``"space"``).
+        error: the :class:`HintikError` subclass to raise.
+        unknown_hint: the end of the message for an unknown name (how to list the choices).
+    """
+    if not isinstance(name, (str, Path)):
+        raise error(f"a {kind} is a file path or a bundled name, not {type(name).__name__}")
+    p = Path(name)
+    try:
+        if p.suffix.lower() == suffix or p.exists() or len(p.parts) > 1:
+            if p.is_dir():
+                raise error(f"{shown(p)}: is a folder, not a {kind} file")
+            if not p.is_file():
+                raise error(f"{shown(p)}: no such {kind} file")
+            return p
+    except (OSError, ValueError) as exc:  # a name too long, a NUL byte, ...
+        why = getattr(exc, "strerror", None) or exc
+        raise error(f"{shown(p)}: cannot open ({why})") from None
+    candidate = folder / f"{name}{suffix}"
+    if candidate.is_file():
+        return candidate
+    raise error(f"unknown {kind} {shown(name, 40)!r}: not a file and not bundled; {unknown_hint}")

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from hintik.errors import OutputError, SpaceError
+from hintik.errors import OutputError, SpaceError, resolve_file, shown
 
 __all__ = ["Space", "SpaceBatch", "tube", "turtle_centerline", "bundled_spaces", "resolve_space"]
 
@@ -37,34 +37,12 @@ def bundled_spaces() -> list[str]:
     return sorted(p.stem for p in _spaces_dir().glob("*.json"))
 
 
-def _shown(text: object, limit: int = 80) -> str:
-    """``text`` on one line, cut to ``limit`` characters, for a message."""
-    t = " ".join(str(text).split())
-    return t if len(t) <= limit else t[: limit - 3] + "..."
-
-
 def resolve_space(space: str | Path) -> Path:
     """A bundled space's name or a path to a space file -> the file's path."""
-    if not isinstance(space, (str, Path)):
-        raise SpaceError(f"a space is a file path or a bundled name, not {type(space).__name__}")
-    p = Path(space)
-    try:
-        if p.suffix.lower() == ".json" or p.exists() or len(p.parts) > 1:
-            if p.is_dir():
-                raise SpaceError(f"{_shown(p)}: is a folder, not a space file")
-            if not p.is_file():
-                raise SpaceError(f"{_shown(p)}: no such space file")
-            return p
-    except (OSError, ValueError) as exc:  # a name too long, a NUL byte, ...
-        why = getattr(exc, "strerror", None) or exc
-        raise SpaceError(f"{_shown(p)}: cannot open ({why})") from None
-    candidate = _spaces_dir() / f"{space}.json"
-    if candidate.is_file():
-        return candidate
-    raise SpaceError(
-        f"unknown space {_shown(space, 40)!r}: not a file and not a bundled space "
-        f"(`hintik list` shows the {len(bundled_spaces())} bundled spaces)"
-    )
+    return resolve_file(space, folder=_spaces_dir(), suffix=".json", kind="space",
+                        error=SpaceError,
+                        unknown_hint=f"`hintik list` shows the {len(bundled_spaces())} "
+                                     "bundled spaces")
 
 
 #: [m] coordinates beyond this are rejected: arithmetic on them would overflow
@@ -129,7 +107,7 @@ class Space:
         if d is None or not math.isfinite(d) or d <= 0:
             raise SpaceError(
                 f"{where}: 'diameter' must be a finite positive number [m], "
-                f"got {_shown(repr(data['diameter']), 40)}"
+                f"got {shown(repr(data['diameter']), 40)}"
             )
         raw = data["walls"]
         if not isinstance(raw, list) or not raw:
@@ -156,7 +134,7 @@ class Space:
     def load(cls, path: str | Path) -> Space:
         """Load a space file, or a bundled space by name (``"bend45"``)."""
         p = resolve_space(path)
-        where = _shown(p)
+        where = shown(p)
         try:
             text = p.read_bytes().decode("utf-8-sig")
         except OSError as exc:
@@ -168,7 +146,7 @@ class Space:
         except json.JSONDecodeError as exc:
             raise SpaceError(f"{where}: not JSON ({exc.msg}, line {exc.lineno})") from None
         except (ValueError, RecursionError) as exc:  # digit limits, nesting too deep
-            msg = _shown(str(exc).splitlines()[0] if str(exc) else type(exc).__name__, 80)
+            msg = shown(str(exc).splitlines()[0] if str(exc) else type(exc).__name__, 80)
             raise SpaceError(f"{where}: not JSON ({msg})") from None
         return cls.from_dict(data, where)
 
