@@ -37,6 +37,7 @@ _LAZY = {
     "make_hint": "hintik.hints",
     "CONTROLLERS": "hintik.controllers",
     "HINTS": "hintik.hints",
+    "sweep": "hintik.sweeps",
 }
 
 __all__ = [

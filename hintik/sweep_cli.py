@@ -1,0 +1,107 @@
+"""``hintik sweep`` and ``hintik sweep-report`` (added to the CLI by ``hintik.cli``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from hintik.errors import ConfigError
+
+__all__ = ["add_commands"]
+
+
+def _cmd_sweep(a: argparse.Namespace) -> int:
+    from hintik.sweeps import report, sweep
+
+    if a.out is None and not a.dry_run:
+        raise ConfigError("sweep: --out DIR is needed (except with --dry-run)")
+    r = sweep(
+        a.config,
+        a.out,
+        resume=a.resume,
+        dry_run=a.dry_run,
+        backend=a.backend,
+        address=a.address,
+        device=a.device,
+        batch_size=a.batch_size,
+    )
+    rep = None
+    if a.report and not a.dry_run:
+        rep = report(a.out)
+    if a.json:
+        d = r.to_dict()
+        if rep is not None:
+            d["report"] = str(rep.markdown)
+        print(json.dumps(d))
+    elif a.dry_run:
+        print(
+            f"{r.ran} episodes would run ({r.total} in the sweep, {r.skipped} done, "
+            f"{r.duplicates} duplicate grid points) in {r.batches} batches of "
+            f"{r.groups} groups"
+        )
+    else:
+        print(
+            f"ran {r.ran} episodes ({r.skipped} were done) in {r.batches} batches of "
+            f"{r.groups} groups, {r.wall_s:.1f} s; wrote {r.results}"
+            + (f" and {rep.markdown}" if rep is not None else "")
+        )
+    return 0
+
+
+def _cmd_report(a: argparse.Namespace) -> int:
+    from hintik.sweeps import report
+
+    heat = []
+    for h in a.heatmap or []:
+        parts = [p.strip() for p in h.split(",")]
+        if len(parts) != 2 or not all(parts):
+            raise ConfigError(f"--heatmap {h!r}: expected two parameters, PARAM,PARAM")
+        heat.append((parts[0], parts[1]))
+    params = [p.strip() for p in a.params.split(",")] if a.params else None
+    r = report(a.dir, params=params, heatmaps=heat or None, dest=a.dest)
+    if a.json:
+        print(json.dumps({"markdown": str(r.markdown), "figures": [str(f) for f in r.figures]}))
+    else:
+        print(f"wrote {r.markdown} and {len(r.figures)} figures")
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add ``sweep`` and ``sweep-report`` to the ``hintik`` subcommands."""
+    s = sub.add_parser(
+        "sweep",
+        help="a parameter sweep: batched rollouts -> DIR/results.parquet",
+        description="Run every episode of a sweep file (TOML; see docs/sweeps.md), "
+        "one batched rollout per group, writing results as batches finish.",
+    )
+    s.add_argument("config", help="the sweep file (TOML)")
+    s.add_argument("--out", help="output folder (results.parquet, chunks/, sweep.json)")
+    s.add_argument("--resume", action="store_true",
+                   help="finish a sweep in --out: run only the episodes it lacks")
+    s.add_argument("--dry-run", action="store_true",
+                   help="validate and count the episodes; run nothing")
+    s.add_argument("--json", action="store_true", help="print the outcome as one JSON line")
+    s.add_argument("--device", default="cpu", help="torch device of the rollouts")
+    s.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: this process; ray: one Ray task per batch")
+    s.add_argument("--address", default=None,
+                   help="Ray cluster to join (host:port or 'auto'); default: a local Ray")
+    s.add_argument("--batch-size", type=int, default=None,
+                   help="episodes per rollout at most (overrides the file's batch_size)")
+    s.add_argument("--report", action="store_true",
+                   help="also write DIR/report/ (as hintik sweep-report)")
+    s.set_defaults(func=_cmd_sweep)
+
+    r = sub.add_parser(
+        "sweep-report",
+        help="plots and a Markdown table of a sweep's results",
+        description="Collision rate and depth against each swept parameter, heatmaps for "
+        "pairs, and DIR/report/report.md.",
+    )
+    r.add_argument("dir", help="the sweep's output folder")
+    r.add_argument("--params", help="parameters to plot, P,P,... (default: the swept ones)")
+    r.add_argument("--heatmap", action="append",
+                   help="a heatmap for two parameters, P,P (repeatable; default: the first two)")
+    r.add_argument("--dest", help="folder for the report (default: DIR/report)")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=_cmd_report)
