@@ -685,6 +685,50 @@ class HintNetwork(nn.Module):
         act = self._active(active) & ~prob.bad
         self._take_step(self._directions(prob, self.layers(prob.X)), act)
 
+    _STATE = ("U", "V", "W", "dU", "dV", "dW", "eta", "alpha")
+
+    def _compact(self, idx: Tensor) -> tuple[Tensor, ...]:
+        """Make the rows ``idx`` the whole network for a while; returns the full buffers."""
+        full = tuple(getattr(self, k) for k in self._STATE)
+        for k, t in zip(self._STATE, full, strict=True):
+            setattr(self, k, t[idx])
+        return full
+
+    def _expand(self, idx: Tensor, full: tuple[Tensor, ...]) -> None:
+        """Write the compacted rows back into the full buffers (undoes :meth:`_compact`)."""
+        for k, t in zip(self._STATE, full, strict=True):
+            t[idx] = getattr(self, k)
+            setattr(self, k, t)
+
+    def _iterate(self, prob: _Problem, state: list[Tensor], k0: int, k1: int) -> bool:
+        """Online iterations ``k0 <= k < k1`` (each: test, then update the running rows).
+
+        ``state`` is ``[Z3, iters, converged, diverged, running]``, updated in place.
+        Returns True when no episode is left running (or the cap ``max_iters`` is hit).
+        """
+        cfg = self.config
+        c = self._unit
+        max_iters = int(cfg.resolved("max_iters"))  # type: ignore[call-overload]
+        Z3, iters, converged, diverged, running = state
+        for k in range(k0, k1):
+            L = self.layers(prob.X)
+            Z3.copy_(torch.where(running[:, None], L.Z3, Z3))
+            e = (prob.dp - _bvec(prob.J, L.Z3)).norm(dim=1)
+            if self.variant == "paper":
+                ok = e <= cfg.tol
+            else:
+                nu = _bvec(prob.P, prob.dtheta_h - L.Z3).norm(dim=1) * c
+                ok = (e <= cfg.tol + prob.target_error) & (nu <= cfg.null_tol)
+            bad = ~L.Z3.isfinite().all(1) | (L.Z3.norm(dim=1) * c > cfg.max_step)
+            diverged |= running & bad
+            converged |= running & ok & ~bad
+            running &= ~(ok | bad)
+            if k == max_iters or not bool(running.any()):
+                return True
+            self._take_step(self._directions(prob, L), running)
+            iters += running.to(torch.int64)
+        return False
+
     def _active(self, active: Tensor | None) -> Tensor:
         if active is None:
             return torch.ones(self.batch, dtype=torch.bool, device=self.U.device)
@@ -737,23 +781,24 @@ class HintNetwork(nn.Module):
         converged = torch.zeros_like(running)
         diverged = prob.bad.clone()
         Z3 = torch.zeros(self.batch, self.n, dtype=self.U.dtype, device=self.U.device)
-        for k in range(max_iters + 1):
-            L = self.layers(prob.X)
-            Z3 = torch.where(running[:, None], L.Z3, Z3)
-            e = (prob.dp - _bvec(prob.J, L.Z3)).norm(dim=1)
-            if self.variant == "paper":
-                ok = e <= cfg.tol
+        state = [Z3, iters, converged, diverged, running]
+        done = self._iterate(prob, state, 0, 1)  # the first test: most episodes stop here
+        if not done:
+            n_run = int(running.sum())
+            if self.batch >= 32 and 2 * n_run <= self.batch:
+                # few episodes still learn: iterate on those rows only, then put them back
+                idx = torch.nonzero(running).squeeze(1)
+                full = self._compact(idx)
+                sub = [t[idx] for t in state]
+                try:
+                    self._iterate(_Problem(*(f[idx] for f in prob)), sub, 1, max_iters + 1)
+                finally:
+                    self._expand(idx, full)
+                for t, u in zip(state, sub, strict=True):
+                    t[idx] = u
             else:
-                nu = _bvec(prob.P, prob.dtheta_h - L.Z3).norm(dim=1) * c
-                ok = (e <= cfg.tol + prob.target_error) & (nu <= cfg.null_tol)
-            bad = ~L.Z3.isfinite().all(1) | (L.Z3.norm(dim=1) * c > cfg.max_step)
-            diverged |= running & bad
-            converged |= running & ok & ~bad
-            running &= ~(ok | bad)
-            if k == max_iters or not bool(running.any()):
-                break
-            self._take_step(self._directions(prob, L), running)
-            iters += running.to(torch.int64)
+                self._iterate(prob, state, 1, max_iters + 1)
+        Z3, iters, converged, diverged, running = state
         # Diverged episodes get their weights back; their step is zero.
         restore = diverged & started
         if saved is not None and bool(restore.any()):

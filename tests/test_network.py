@@ -159,6 +159,33 @@ def test_batch_equals_separate_networks(B, variant):
             torch.testing.assert_close(net.U[i : i + 1], single.U, atol=1e-12, rtol=0)
 
 
+@pytest.mark.parametrize("variant", ["hint", "paper"])
+def test_batch_with_few_rows_still_learning_equals_separate_networks(variant):
+    """When most episodes stop at the first test, the rest iterate on their own rows
+    (compacted); the result must not change: same steps, iterations and weights."""
+    B = 40
+    cfg = NetworkConfig(variant=variant, max_iters=60)
+    net = HintNetwork(B, 2, 3, cfg, seed=5)
+    singles = [HintNetwork.from_weights(net.U[i : i + 1], net.V[i : i + 1], net.W[i : i + 1],
+                                        cfg) for i in range(B)]
+    dp1, dth1, J1 = random_problem(B, seed=20)
+    dp2, dth2, J2 = random_problem(B, seed=21)
+    keep = torch.arange(B) < 3 * B // 4  # these see the same problem again: done at once
+    steps = [(dp1, dth1, J1),
+             (torch.where(keep[:, None], dp1, dp2), torch.where(keep[:, None], dth1, dth2),
+              torch.where(keep[:, None, None], J1, J2))]
+    for dp, dth, J in steps:
+        res = net.solve(dp, dth, J)
+        for i, single in enumerate(singles):
+            r1 = single.solve(dp[i : i + 1], dth[i : i + 1], J[i : i + 1])
+            torch.testing.assert_close(res.dtheta[i : i + 1], r1.dtheta, atol=1e-12, rtol=0)
+            assert int(res.iters[i]) == int(r1.iters[0])
+            torch.testing.assert_close(net.U[i : i + 1], single.U, atol=1e-12, rtol=0)
+            torch.testing.assert_close(net.dW[i : i + 1], single.dW, atol=1e-12, rtol=0)
+    if variant == "hint":  # (the paper's network rarely converges in 60 iterations)
+        assert int((res.iters[keep] == 0).sum()) >= B // 2  # the compacted path really ran
+
+
 def test_select_keeps_state():
     net = HintNetwork(4, 2, 3, NetworkConfig(eta=(1.0, 0.9, 0.8, 0.7)), seed=1)
     dp, dth, J = random_problem(4, seed=2)
