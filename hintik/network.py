@@ -602,11 +602,16 @@ class HintNetwork(nn.Module):
         eta = self.eta[:, None, None]
         momentum = bool((self.alpha != 0).any())
         keep = torch.where(active, self.alpha, 1.0)[:, None, None]  # inactive: D stays
+        every = bool(active.all())
         for w, d, g in (
             (self.U, self.dU, step.U),
             (self.V, self.dV, step.V),
             (self.W, self.dW, step.W),
         ):
+            if every and not momentum:  # the common case: two passes over the weights
+                torch.mul(eta, g, out=d)
+                w.add_(d)
+                continue
             step_ = torch.where(a, eta * g, 0.0)
             if momentum:
                 d.mul_(keep).add_(step_)  # D(k) = alpha D(k-1) + eta G on active rows
