@@ -205,8 +205,9 @@ def _cmd_run(a: argparse.Namespace) -> int:
         sensor=SensorConfig(noise_std=a.noise),
         planner=PlannerConfig(kind=a.planner, depth=a.depth if a.depth is not None else math.inf),
     )
-    if a.plot is not None:
-        _plot_format(a.plot)
+    for fig in (a.plot, a.plot_hints):
+        if fig is not None:
+            _plot_format(fig)
     device = _device(a.device)
     arm = Arm(a.robot, end_link=a.end_link)
     space = Space.load(a.space)
@@ -214,6 +215,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
     _check_start(arm, space, th)
     out = _writable(a.out, "--out", ".npz")
     plot = _writable(a.plot, "--plot")
+    plot_hints = _writable(a.plot_hints, "--plot-hints")
     r = simulate(arm, space, np.asarray(th), cfg, device=device)
     ep = r.episode(0)
     if out is not None:
@@ -222,6 +224,10 @@ def _cmd_run(a: argparse.Namespace) -> int:
         from hintik.plot import plot_episode
 
         plot_episode(ep, space, plot)
+    if plot_hints is not None:
+        from hintik.plot import plot_hints as draw_hints
+
+        draw_hints(ep, plot_hints)
     s = ep.summary()
     if a.json:
         print(json.dumps(s))
@@ -301,6 +307,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--device", default="cpu")
     r.add_argument("--out", help="write the result .npz here")
     r.add_argument("--plot", help="write a figure (PNG) here")
+    r.add_argument("--plot-hints", help="write the hint generator's profiles theta_h (PNG) here")
     r.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
     r.set_defaults(func=_cmd_run)
 
