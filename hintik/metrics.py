@@ -3,7 +3,7 @@
 This module knows the walls. The simulator uses it to stop an episode that
 touched a wall; no controller, planner or hint generator ever calls it.
 
-Clearance between steps is certified, not sampled: between two configurations
+Collisions between steps are certified, not sampled: between two configurations
 every point of the arm moves at most ``delta = sum_j |dtheta_j| r_j`` (``r_j`` the
 distance from joint j to the farthest point after it), so the clearance at any
 intermediate time is at least ``(c_a + c_b - delta) / 2``. Steps where that bound
@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import torch
 
 from hintik.geometry import segment_distance, segment_distance_2d
 
-__all__ = ["clearance", "swept_clearance", "EpisodeMetrics", "episode_metrics"]
+__all__ = ["clearance", "swept_clearance", "Swept", "EpisodeMetrics", "episode_metrics"]
 
 
 def clearance(
@@ -65,8 +66,8 @@ def swept_clearance(
     resolution: float = 1e-5,
     max_depth: int = 12,
     planar: bool = False,
-) -> torch.Tensor:
-    """Certified lower bound of the clearance along the joint-space segment a -> b.
+) -> Swept:
+    """The clearance along the joint-space segment a -> b: a certified bound and samples.
 
     Args:
         fk: ``theta (K, n) -> points (K, F, 3)``.
@@ -76,14 +77,16 @@ def swept_clearance(
         resolution: [m] motion below which a sub-interval is not split further.
 
     Returns:
-        ``(B,)`` [m] min over the motion; 0 if any sample touches.
+        :class:`Swept`: ``lower`` (B,) [m], a certified lower bound (0 where a sample
+        touches: the motion collides), and ``sampled`` (B,) [m], the smallest clearance
+        of the configurations evaluated (a, b and the bisection points), an upper bound.
     """
     result = torch.minimum(c_a, c_b)
     delta = ((theta_b - theta_a).abs() * radius).sum(-1)
     bound = 0.5 * (c_a + c_b - delta)
     todo = (bound <= 0) & (result > 0)
     if not bool(todo.any()):
-        return result
+        return Swept(lower=torch.minimum(bound, result).clamp_min(0), sampled=result)
     # intervals to refine: (episode index, ta, tb, ca, cb)
     idx = torch.nonzero(todo).squeeze(1)
     ta = theta_a[idx]
@@ -120,7 +123,20 @@ def swept_clearance(
         idx, ta, tb, ca, cb = idx2[keep], ta2[keep], tb2[keep], ca2[keep], cb2[keep]
     if idx.numel():
         lower.scatter_reduce_(0, idx, torch.zeros_like(ca), reduce="amin")
-    return torch.minimum(best, torch.where(todo, lower, best))
+    lower = torch.where(todo, lower, torch.minimum(bound, result)).clamp_min(0)
+    return Swept(lower=torch.minimum(lower, best), sampled=best)
+
+
+class Swept(NamedTuple):
+    """Clearance of a motion (see :func:`swept_clearance`).
+
+    Attributes:
+        lower: ``(B,)`` [m] certified lower bound; 0 means the motion touches a wall.
+        sampled: ``(B,)`` [m] smallest clearance of the configurations evaluated.
+    """
+
+    lower: torch.Tensor
+    sampled: torch.Tensor
 
 
 @dataclass(frozen=True)
@@ -129,7 +145,9 @@ class EpisodeMetrics:
 
     Attributes:
         collided: a link touched a wall.
-        min_clearance: [m] smallest link-wall distance over the episode, between steps included.
+        min_clearance: [m] smallest link-wall distance of the configurations evaluated
+            (every step, and bisection points between steps where the certified bound
+            needed them): within the motion's sweep of the true minimum.
         tracking_max, tracking_rms: [m] |p_d - p| after each tracking step.
         depth: [m] deepest end-effector position along the space's centerline (or along
             the planned path where the space has none).
@@ -157,12 +175,15 @@ def episode_metrics(
     tracking_mask: np.ndarray,
     depth: float,
     psi_ratio: np.ndarray,
+    touched: bool = False,
 ) -> EpisodeMetrics:
     """Assemble :class:`EpisodeMetrics` from one episode's recorded arrays.
 
     Args:
         theta: ``(T + 1, n)``; ee, target: ``(T + 1, 3)``; tracking_mask: ``(T + 1,)`` bool,
         the steps where the end-effector was meant to be on target; psi_ratio: ``(T + 1, n)``.
+        clearance_min: [m] smallest sampled clearance.
+        touched: the certified check found a motion touching a wall.
     """
     err = np.linalg.norm(target - ee, axis=-1)
     e = err[tracking_mask] if tracking_mask.any() else np.zeros(1)
@@ -170,7 +191,7 @@ def episode_metrics(
     dth = np.abs(np.diff(theta, axis=0)).max() if steps > 0 else 0.0
     psi = np.nan_to_num(psi_ratio, nan=0.0).max(0) if len(psi_ratio) else np.zeros(theta.shape[1])
     return EpisodeMetrics(
-        collided=bool(clearance_min <= 0.0),
+        collided=bool(touched or clearance_min <= 0.0),
         min_clearance=float(clearance_min),
         tracking_max=float(e.max()),
         tracking_rms=float(np.sqrt((e**2).mean())),

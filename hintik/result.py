@@ -28,7 +28,8 @@ class Episode:
         target: ``(T+1, 3)`` [m] desired end-effector position p_d at each step.
         hint: ``(T+1, n)`` [rad] theta_h (NaN where none).
         iters: ``(T+1,)`` online iterations per step.
-        clearance: ``(T+1,)`` [m] certified clearance of the motion into each step.
+        clearance: ``(T+1,)`` [m] smallest clearance sampled in the motion into each step
+            (0 where the certified check between steps found contact).
         path: ``(S+1, 3)`` [m] the planned path's vertices.
         status: how the episode ended (reached, blocked, collided, diverged, max_steps).
         reason: why it was blocked ('' otherwise).
@@ -75,6 +76,7 @@ class Episode:
             tracking_mask=r.tracking[b, sl],
             depth=depth,
             psi_ratio=psi,
+            touched=r.status[b] == "collided",
         )
         steps_total = max(1, r.theta.shape[1] - 1)
         return cls(

@@ -15,7 +15,8 @@ The guard decides from the arm's own model, the plan and d_r only:
 * ``cone`` (hint controllers): a link inside would leave its cone, generalised
   from eq. (3): a link of length a_j pivoting on the path at psi_j,max reaches
   ``d_r / 2`` from it, so the guard keeps every point of an inside link within
-  ``cone_margin * d_r / 2`` of the planned path;
+  ``cone_margin * d_r / 2`` of the planned path, and a link crossing the mouth
+  (the path's start) must cross it within ``cone_margin * d_r / 2`` of the start;
 * ``no_opening`` / ``dead_end``: the scan shows no way on.
 """
 
@@ -121,7 +122,8 @@ class Rollout:
         hint: ``(B, T+1, n)`` [rad] theta_h (NaN where none was computed).
         iters: ``(B, T+1)`` online iterations per step.
         tracking: ``(B, T+1)`` bool, the end-effector was meant to be on p_d.
-        clearance: ``(B, T+1)`` [m] certified clearance of the motion into each step.
+        clearance: ``(B, T+1)`` [m] smallest clearance sampled in the motion into each step
+            (0 where the certified check found contact).
         psi_ratio: ``(B, T+1, n)`` psi_j / psi_j,max for links inside (NaN outside).
         status, reason: ``(B,)`` strings; length: ``(B,)`` steps run.
         path_vertices: ``(B, S+1, 3)``, path_count: ``(B,)``; psi_e: ``(B,)`` [rad] (eq. 4).
@@ -414,11 +416,21 @@ def simulate(
             far = far | ((big | track_bad) & (task_only.abs().amax(-1) > cfg.max_joint_step))
         cone_bad = torch.zeros_like(big)
         if ctrl.guarded and cfg.guard:
-            # only the part of a link past the mouth is in the space
+            # every part of a link past the mouth (arc > 0) must be in the corridor: inside
+            # the space, or it is beside the tube, where only its walls' backs are
             dist = torch.where(pr.arc > 0, pr.dist, torch.zeros_like(pr.dist))
             dist = dist.reshape(B, n, -1).amax(-1)
             lim = cfg.cone_margin * diam[:, None] / 2
-            cone_bad = (ins_c & (dist > lim)).any(-1)
+            cone_bad = (dist > lim).any(-1)
+            # and a link that crosses the mouth (arc 0) must cross it through the opening:
+            # the walls start there, d_r / 2 to each side of the path's start
+            arc = pr.arc.reshape(B, n, -1)
+            side = pr.side.reshape(B, n, -1)
+            a0, a1 = arc[..., :-1], arc[..., 1:]
+            crosses = (a0 <= 0) != (a1 <= 0)
+            f = (-a0 / torch.where(crosses, a1 - a0, torch.ones_like(a0))).clamp(0, 1)
+            lateral = side[..., :-1] + f * (side[..., 1:] - side[..., :-1])
+            cone_bad = cone_bad | (crosses & (lateral.abs() > lim[..., None])).flatten(1).any(-1)
         why = torch.zeros_like(reason)
         for code, cond in (
             (REASONS.index("cone"), cone_bad),
@@ -436,12 +448,11 @@ def simulate(
         status = torch.where(diverged, torch.full_like(status, _DIVERGED), status)
         # ---- apply, then the evaluation's collision check of the motion
         c_b = clearance(kin_c.points, walls, wmask, planar=planar)
-        clr = torch.where(
-            ok,
-            swept_clearance(arm.fk, th, cand, c_cur, c_b, radius, walls, wmask, planar=planar),
-            c_cur,
-        )
-        hit = ok & (clr <= 0)
+        swept = swept_clearance(arm.fk, th, cand, c_cur, c_b, radius, walls, wmask,
+                                planar=planar)
+        clr = torch.where(ok, swept.sampled, c_cur)
+        hit = ok & (swept.lower <= 0)  # certified: a link touched a wall during the motion
+        clr = torch.where(hit, torch.zeros_like(clr), clr)
         status = torch.where(hit, torch.full_like(status, _COLLIDED), status)
         th = torch.where(ok[:, None], cand, th)
         kin = _select_kin(ok, kin_c, kin)

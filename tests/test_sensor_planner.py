@@ -370,8 +370,8 @@ def test_swept_clearance_catches_a_thin_wall_between_samples() -> None:
     assert dense.min().item() == 0.0
     radius = torch.tensor(arm.sweep_radius)
     got = swept_clearance(arm.fk, a, b, c_a, c_b, radius, walls, None)
-    assert got.shape == (1,)
-    assert got.item() == 0.0
+    assert got.lower.shape == (1,)
+    assert got.lower.item() == 0.0
 
 
 def test_swept_clearance_is_a_lower_bound() -> None:
@@ -393,5 +393,7 @@ def test_swept_clearance_is_a_lower_bound() -> None:
         mid = A[b][None] + s[:, None] * (Bt[b] - A[b])[None]
         dense = clearance(arm.fk(mid), sb.walls[b:b + 1].expand(len(s), -1, -1, -1),
                           sb.mask[b:b + 1].expand(len(s), -1))
-        assert 0.0 <= got[b].item() <= dense.min().item() + 1e-12, b
-    assert (got > 0).any()  # not trivially zero
+        # the certified bound is below the true minimum; the samples are above it
+        assert 0.0 <= got.lower[b].item() <= dense.min().item() + 1e-12, b
+        assert got.sampled[b].item() >= dense.min().item() - 1e-12, b
+    assert (got.lower > 0).any()  # not trivially zero
