@@ -21,8 +21,8 @@ import torch
 
 from hintik.arm import Arm
 from hintik.hints import wrap
+from hintik.loop import RunConfig, simulate
 from hintik.scenarios import START_POSES, SUITE_ROBOTS, suite
-from hintik.simulate import RunConfig, simulate
 from hintik.space import Space
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"

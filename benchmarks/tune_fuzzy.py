@@ -32,8 +32,8 @@ from hintik.arm import Arm
 from hintik.fuzzy import HintFuzzySystem, paper_defaults
 from hintik.fuzzy_hints import fuzzy_inputs
 from hintik.hints import HintContext, PathHint, wrap
+from hintik.loop import RunConfig, simulate
 from hintik.scenarios import START_POSES, suite
-from hintik.simulate import RunConfig, simulate
 from hintik.space import Space
 
 OUT = Path(__file__).resolve().parent.parent / "hintik" / "data" / "fuzzy"

@@ -189,9 +189,9 @@ def _cmd_run(a: argparse.Namespace) -> int:
     from hintik.arm import Arm
     from hintik.controllers import make_controller
     from hintik.hints import make_hint
+    from hintik.loop import RunConfig, simulate
     from hintik.planner import PlannerConfig
     from hintik.sensor import SensorConfig
-    from hintik.simulate import RunConfig, simulate
     from hintik.space import Space
 
     # the cheap checks first, and every check before the run

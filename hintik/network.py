@@ -267,7 +267,7 @@ class _Problem(NamedTuple):
 # Batched products use torch.bmm: with one intra-op thread per process (what the loop and
 # the benchmarks use) it is as fast as a broadcast multiply-and-sum at B = 1 and 3-4x faster
 # at B >= 1024. (With several threads on a busy 2-core machine, bmm of these tiny matrices
-# can stall on thread start-up; hintik.simulate runs single-threaded for that reason.)
+# can stall on thread start-up; the loop and the benchmarks run single-threaded.)
 def _bvec(A: Tensor, x: Tensor) -> Tensor:
     """Batched matrix-vector product ``A x``: A (B, p, q), x (B, q) -> (B, p)."""
     return torch.bmm(A, x[:, :, None])[:, :, 0]

@@ -24,8 +24,8 @@ __all__ = ["reproduce", "as_written_config"]
 
 def as_written_config() -> Any:
     """The paper as written: its network, its fuzzy hints, the bisector planner, no guard."""
+    from hintik.loop import RunConfig
     from hintik.planner import PlannerConfig
-    from hintik.simulate import RunConfig
 
     return RunConfig(
         controller="hint-nn-paper",
@@ -60,9 +60,9 @@ def reproduce(out: Path, *, quick: bool = False, progress: bool = False) -> dict
     """Run the paper's scenarios and example 3.2; write figures and ``summary.json`` to ``out``."""
     from hintik.arm import Arm
     from hintik.example32 import run_example32
+    from hintik.loop import RunConfig, simulate
     from hintik.plot import plot_episode
     from hintik.scenarios import PAPER_SCENARIOS
-    from hintik.simulate import RunConfig, simulate
     from hintik.space import Space
 
     try:

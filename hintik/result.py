@@ -13,7 +13,7 @@ from hintik.errors import OutputError
 from hintik.metrics import EpisodeMetrics, episode_metrics
 
 if TYPE_CHECKING:
-    from hintik.simulate import Rollout
+    from hintik.loop import Rollout
 
 __all__ = ["Episode"]
 

@@ -14,7 +14,7 @@ Every episode gets an ``episode_id``: a hash of its full, normalised parameter
 set (defaults filled in, settings that do not apply blanked), so the same file
 gives the same ids and a resumed sweep knows what is done. Episodes that share
 everything but their space, start pose, seed, eta and alpha form a *group* and run
-as one batched :func:`hintik.simulate.simulate` call (split into batches of at most
+as one batched :func:`hintik.loop.simulate` call (split into batches of at most
 ``batch_size``); a finished episode stays in its batch, masked, while the rest go
 on. Each finished batch is written at once as ``DIR/chunks/part-XXXX.parquet``
 (temp file, fsync, ``os.replace``), and ``DIR/results.parquet`` is consolidated
@@ -101,9 +101,9 @@ class Param:
 
 
 def _defaults() -> tuple[Param, ...]:
+    from hintik.loop import RunConfig
     from hintik.planner import PlannerConfig
     from hintik.sensor import SensorConfig
-    from hintik.simulate import RunConfig
 
     run, sen, pl = RunConfig(), SensorConfig(), PlannerConfig()
     P = Param
@@ -758,9 +758,9 @@ def plan(
 
 def _run_config(shared: Mapping[str, Any], each: Sequence[Mapping[str, Any]], where: str) -> Any:
     """The RunConfig of a batch: shared settings, per-episode eta and alpha as lists."""
+    from hintik.loop import RunConfig
     from hintik.planner import PlannerConfig
     from hintik.sensor import SensorConfig
-    from hintik.simulate import RunConfig
 
     s = shared
     opts: dict[str, Any] = {}
@@ -881,7 +881,7 @@ def run_batch(
     on_step: Callable[[int], None] | None = None,
     cache: _Cache | None = None,
 ) -> BatchResult:
-    """Run one batch as one :func:`hintik.simulate.simulate` call.
+    """Run one batch as one :func:`hintik.loop.simulate` call.
 
     Episodes whose start pose already touches their space are not simulated: their
     row has status ``invalid_start``.
@@ -890,14 +890,14 @@ def run_batch(
         batch: the batch.
         device: torch device of the rollout.
         threads: torch threads while it runs (``None``: leave as is).
-        keep_rollout: return the :class:`hintik.simulate.Rollout` (tests).
+        keep_rollout: return the :class:`hintik.loop.Rollout` (tests).
         on_step: called after every control step with the step index.
     """
     import torch
 
     from hintik.arm import Arm
+    from hintik.loop import simulate
     from hintik.metrics import clearance
-    from hintik.simulate import simulate
     from hintik.space import SpaceBatch
 
     t0 = time.perf_counter()

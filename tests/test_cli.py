@@ -304,12 +304,12 @@ def test_usage_errors_are_short(capsys, args, needles) -> None:
 
 
 def test_internal_error_is_two_lines_not_a_traceback(capsys, monkeypatch) -> None:
-    import hintik.simulate
+    import hintik.loop
 
     def broken(*args, **kwargs):
         raise RuntimeError("something\ninside broke")
 
-    monkeypatch.setattr(hintik.simulate, "simulate", broken)
+    monkeypatch.setattr(hintik.loop, "simulate", broken)
     monkeypatch.delenv("HINTIK_DEBUG", raising=False)
     rc, _, err = run_cli(capsys, "run", "planar3", TUBE, START)
     lines = err.strip().splitlines()

@@ -30,8 +30,8 @@ from hintik.errors import (
     short_list,
 )
 from hintik.hints import make_hint
+from hintik.loop import simulate
 from hintik.planner import PlannerConfig
-from hintik.simulate import simulate
 
 START = np.radians([165.0, -153.0, -11.0])  # planar3 at the mouth of the bundled tubes
 

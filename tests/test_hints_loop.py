@@ -19,9 +19,9 @@ from hintik.hints import (
     place_behind,
     to_joint_hint,
 )
+from hintik.loop import RunConfig, simulate
 from hintik.planner import new_path, project, window
 from hintik.scenarios import START_POSES
-from hintik.simulate import RunConfig, simulate
 from hintik.space import Space
 
 T = torch.float64

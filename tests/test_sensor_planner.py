@@ -16,11 +16,11 @@ import torch
 
 from hintik.arm import Arm
 from hintik.errors import PoseError
+from hintik.loop import RunConfig, simulate
 from hintik.metrics import clearance, swept_clearance
 from hintik.planner import PlannerConfig, append_segment, new_path, psi_max, signed_angle
 from hintik.scenarios import START_POSES
 from hintik.sensor import ExploringSensor, SensorConfig, scan_directions
-from hintik.simulate import RunConfig, simulate
 from hintik.space import Space, SpaceBatch, tube, turtle_centerline
 
 T = torch.float64
