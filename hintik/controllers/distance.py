@@ -56,6 +56,7 @@ from hintik.controllers.base import (
     register,
 )
 from hintik.errors import ConfigError
+from hintik.geometry import closest_points
 
 if TYPE_CHECKING:
     from hintik.arm import Arm
@@ -64,62 +65,6 @@ __all__ = ["Distance", "CriticalPoint", "closest_points", "critical_point", "poi
 
 _EPS = 1e-12
 _MODES = ("normal", "full")
-
-
-def closest_points(
-    p0: torch.Tensor, p1: torch.Tensor, q0: torch.Tensor, q1: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Closest points of segments ``[p0, p1]`` and ``[q0, q1]`` (broadcasting, last dim 3).
-
-    The minimum over a segment pair is at the supporting lines' closest points when both
-    parameters fall in [0, 1], otherwise at an end point of one segment against the
-    other: the five candidates are evaluated and the nearest kept.
-
-    Returns:
-        ``(dist [m], u, point_on_p [m], point_on_q [m])`` with ``u`` in [0, 1] the
-        parameter of the point on ``[p0, p1]``; shapes ``(...)``, ``(...)``, ``(..., 3)``,
-        ``(..., 3)``.
-    """
-    d1 = p1 - p0
-    d2 = q1 - q0
-    r = p0 - q0
-    a = (d1 * d1).sum(-1)
-    e = (d2 * d2).sum(-1)
-    b = (d1 * d2).sum(-1)
-    c = (d1 * r).sum(-1)
-    f = (d2 * r).sum(-1)
-    den = a * e - b * b
-    ok = den > 1e-12 * (a * e).clamp_min(_EPS)
-    safe = torch.where(ok, den, torch.ones_like(den))
-    s_int = (b * f - c * e) / safe
-    t_int = (a * f - b * c) / safe
-    inside = ok & (s_int >= 0) & (s_int <= 1) & (t_int >= 0) & (t_int <= 1)
-
-    def on_q(p: torch.Tensor) -> torch.Tensor:  # parameter of the point of [q0, q1] nearest p
-        return (((p - q0) * d2).sum(-1) / e.clamp_min(_EPS)).clamp(0, 1)
-
-    def on_p(q: torch.Tensor) -> torch.Tensor:
-        return (((q - p0) * d1).sum(-1) / a.clamp_min(_EPS)).clamp(0, 1)
-
-    zeros = torch.zeros_like(a.expand_as(s_int))
-    ones = torch.ones_like(zeros)
-    cand_s = [s_int.clamp(0, 1), zeros, ones, on_p(q0).expand_as(zeros), on_p(q1).expand_as(zeros)]
-    cand_t = [t_int.clamp(0, 1), on_q(p0).expand_as(zeros), on_q(p1).expand_as(zeros), zeros, ones]
-    s = torch.stack(cand_s, -1)  # (..., 5)
-    t = torch.stack(cand_t, -1)
-    pc = p0[..., None, :] + s[..., None] * d1[..., None, :]
-    qc = q0[..., None, :] + t[..., None] * d2[..., None, :]
-    dist = torch.linalg.vector_norm(pc - qc, dim=-1)
-    dist = torch.where(
-        torch.stack([inside] + [torch.ones_like(inside)] * 4, -1),
-        dist,
-        torch.full_like(dist, math.inf),
-    )
-    k = dist.argmin(-1, keepdim=True)
-    best = dist.gather(-1, k)[..., 0]
-    u = s.gather(-1, k)[..., 0]
-    k3 = k[..., None].expand(*k.shape, 3)
-    return best, u, pc.gather(-2, k3)[..., 0, :], qc.gather(-2, k3)[..., 0, :]
 
 
 class CriticalPoint:
