@@ -14,7 +14,9 @@ relative to one pytorch-kinematics Jacobian call (``Arm.jacobian``: FK and
 controller's step at the same B, timed in the same run of this script.
 
 Short configurations run ``--repeat`` times and the fastest run is kept: the
-machine may be shared, and the least disturbed run is the closest to its cost.
+machine may be shared, and the least disturbed run is the closest to its cost. A
+run whose reference Jacobian call was over 3x slower than in an earlier run at the
+same B was disturbed, and is repeated too.
 A configuration whose estimated time exceeds ``--budget-s`` runs fewer steps (at
 least 3), and one estimated above ``--skip-s`` is skipped; the table says so. The
 estimate scales the previous batch size's step time linearly in B.
@@ -143,9 +145,19 @@ def main(argv: list[str] | None = None) -> int:
                     )
             t0 = time.perf_counter()
             res = run_one(args, c, B, steps)
-            # the machine may be shared: repeat short runs, keep the fastest (least disturbed)
+            # the machine may be shared: repeat short runs, and any run whose reference
+            # Jacobian call was much slower than at the same B before (disturbed); keep the
+            # fastest
+            jac = [
+                r["jacobian_ms_median"]
+                for (_, b), r in results.items()
+                if b == B and isinstance(r, dict)
+            ]
             for _ in range(args.repeat - 1):
-                if not isinstance(res, dict) or res["total_s"] > args.budget_s:
+                if not isinstance(res, dict):
+                    break
+                disturbed = bool(jac) and res["jacobian_ms_median"] > 3 * min(jac)
+                if res["total_s"] > args.budget_s and not disturbed:
                     break
                 again = run_one(args, c, B, steps)
                 if isinstance(again, dict) and again["step_ms_median"] < res["step_ms_median"]:
