@@ -255,6 +255,8 @@ def simulate(
         seeds = [int(x) for x in np.asarray(seeds).reshape(-1)]
         if len(seeds) != B:
             raise ConfigError(f"got {len(seeds)} seeds for a batch of {B}")
+    if hasattr(ctrl, "use_arm"):  # controllers that need the arm's layout (distance)
+        ctrl.use_arm(arm)
     ctrl.reset(
         batch=B,
         n=n,
