@@ -3,8 +3,10 @@
 Per control step: (re)plan from a scan when a segment is done, advance p_d,
 compute the hint, ask the controller for a joint step, let the guard accept it
 or stop the episode ``blocked``, apply it, and let the evaluation (which knows
-the walls) stop an episode that touched a wall. Finished episodes stay in the
-batch, masked, so shapes never change.
+the walls) stop an episode that touched a wall. An episode that finishes is
+masked; once a quarter of the rows have finished, they are cut out of every tensor
+of the loop (the controller's and the sensor's state included), so a batch costs
+what its running episodes cost.
 
 The guard decides from the arm's own model, the plan and d_r only:
 
@@ -30,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
-from hintik.arm import Arm
+from hintik.arm import Arm, Kinematics
 from hintik.controllers.base import Controller, StepInput, damped_pinv, make_controller
 from hintik.errors import ConfigError, PoseError
 from hintik.hints import HintContext, HintGenerator, inside_from_arc, make_hint
@@ -310,6 +312,11 @@ def simulate(
         k: []
         for k in ("theta", "joints", "target", "hint", "iters", "tracking", "clearance", "psi")
     }
+    # rec_rows[t]: the episodes (global indices) of the rows recorded at step t
+    rows = torch.arange(B, device=dev)
+    rec_rows: list[torch.Tensor] = []
+    # what a finished episode leaves behind when its row is cut out
+    final = _Final(B, pcfg.max_segments)
 
     def record(
         theta_h: torch.Tensor,
@@ -318,6 +325,7 @@ def simulate(
         clr: torch.Tensor,
         psi_r: torch.Tensor,
     ) -> None:
+        rec_rows.append(rows)
         rec["theta"].append(th)
         rec["joints"].append(kin.points)
         rec["target"].append(path.target)
@@ -336,16 +344,44 @@ def simulate(
 
     for _step in range(cfg.max_steps):
         active = status == _RUN
-        if not bool(active.any()):
+        n_run = int(active.sum())
+        if n_run == 0:
             break
+        if 4 * (active.numel() - n_run) >= active.numel():
+            # a quarter of the rows have finished: cut them out of every tensor
+            keep = torch.nonzero(active).squeeze(1)
+            done = torch.nonzero(~active).squeeze(1)
+            final.store(rows[done], status[done], reason[done], length[done], path.rows(done),
+                        psi_e[done])
+            rows = rows[keep]
+            th, c_cur, psi_r, psi_e = th[keep], c_cur[keep], psi_r[keep], psi_e[keep]
+            kin = Kinematics(points=kin.points[keep], jacobian=kin.jacobian[keep],
+                             rotation=kin.rotation[keep])
+            walls, wmask, diam, pmax, base = (walls[keep], wmask[keep], diam[keep], pmax[keep],
+                                              base[keep])
+            status, reason, length = status[keep], reason[keep], length[keep]
+            entering, entrance_count = entering[keep], entrance_count[keep]
+            inside = None if inside is None else inside[keep]
+            path = path.rows(keep)
+            ctrl.keep(keep)
+            sensor.keep(keep)
+            B = int(keep.numel())
+            nan_n, zeros_l = nan_n[:B], zeros_l[:B]
+            active = status == _RUN
         joints = kin.points[:, jf]  # (B, n+1, 3)
         # ---- plan: a new segment where the last one is done (tracking phase only)
         need = active & ~entering & path.segment_done
         if bool(need.any()):
-            scan = sensor.scan(kin.ee, kin.rotation, walls, wmask, used=need)
-            head = sensor.heading(scan, kin.rotation, preferred=path.current_dir, needed=needed)
-            path, fail = append_segment(path, pcfg, head, scan, diam, need)
-            fail = fail & need
+            # only the episodes that replan scan and plan (the others would be masked)
+            idx = torch.nonzero(need).squeeze(1)
+            sub = path.rows(idx)
+            rot = kin.rotation[idx]
+            scan = sensor.scan(kin.ee[idx], rot, walls[idx], wmask[idx], rows=idx)
+            head = sensor.heading(scan, rot, preferred=sub.current_dir, needed=needed)
+            every = torch.ones_like(idx, dtype=torch.bool)
+            sub, fail_s = append_segment(sub, pcfg, head, scan, diam[idx], every)
+            path = path.put_rows(idx, sub)
+            fail = torch.zeros_like(need).index_put((idx,), fail_s)
             # no way on seen from inside the space: a dead end (the first scan's failure,
             # at the mouth, is 'no_opening')
             status = torch.where(fail, torch.full_like(status, _BLOCKED), status)
@@ -478,9 +514,23 @@ def simulate(
         if on_step is not None:
             on_step(_step)
     status = torch.where(status == _RUN, torch.full_like(status, _MAXSTEPS), status)
+    final.store(rows, status, reason, length, path, psi_e)
+    B = final.batch
+    # every row recorded at step t goes to its episode's slot t; an episode whose row was
+    # cut out repeats its last recorded state to the end
+    T1 = len(rec_rows)
+    where_b = torch.cat(rec_rows).cpu().numpy()
+    where_t = np.repeat(np.arange(T1), [len(r) for r in rec_rows])
+    last = np.zeros(B, dtype=np.int64)
+    np.maximum.at(last, where_b, where_t)
+    src = np.minimum(np.arange(T1)[None, :], last[:, None])
+    ar = np.arange(B)[:, None]
 
     def stack(key: str) -> np.ndarray:
-        return torch.stack(rec[key], dim=1).detach().cpu().numpy()
+        vals = torch.cat(rec[key]).detach().cpu().numpy()
+        out = np.empty((B, T1) + vals.shape[1:], dtype=vals.dtype)
+        out[where_b, where_t] = vals
+        return out if len(rows) == B else out[ar, src]
 
     return Rollout(
         arm=arm,
@@ -494,16 +544,42 @@ def simulate(
         tracking=stack("tracking"),
         clearance=stack("clearance"),
         psi_ratio=stack("psi"),
-        status=[STATUS[int(s)] for s in status],
-        reason=[REASONS[int(r)] for r in reason],
-        length=length.cpu().numpy(),
-        path_vertices=_path_points(path),
-        path_count=path.count.cpu().numpy(),
-        psi_e=psi_e.cpu().numpy(),
-        travelled=path.travelled.cpu().numpy(),
+        status=[STATUS[int(s)] for s in final.status],
+        reason=[REASONS[int(r)] for r in final.reason],
+        length=final.length,
+        path_vertices=final.vertices,
+        path_count=final.count,
+        psi_e=final.psi_e,
+        travelled=final.travelled,
         hint_used=hintgen is not None,
         wall_s=time.perf_counter() - t_start,
     )
+
+
+class _Final:
+    """Per-episode results of a rollout, filled as rows finish (global episode order)."""
+
+    def __init__(self, batch: int, max_segments: int) -> None:
+        self.batch = batch
+        self.status = np.zeros(batch, dtype=np.int64)
+        self.reason = np.zeros(batch, dtype=np.int64)
+        self.length = np.zeros(batch, dtype=np.int64)
+        self.vertices = np.zeros((batch, max_segments + 1, 3))
+        self.count = np.zeros(batch, dtype=np.int64)
+        self.psi_e = np.zeros(batch)
+        self.travelled = np.zeros(batch)
+
+    def store(self, rows, status, reason, length, path, psi_e) -> None:
+        if rows.numel() == 0:
+            return
+        r = rows.cpu().numpy()
+        self.status[r] = status.cpu().numpy()
+        self.reason[r] = reason.cpu().numpy()
+        self.length[r] = length.cpu().numpy()
+        self.vertices[r] = _path_points(path)
+        self.count[r] = path.count.cpu().numpy()
+        self.psi_e[r] = psi_e.cpu().numpy()
+        self.travelled[r] = path.travelled.cpu().numpy()
 
 
 def _path_points(path) -> np.ndarray:
@@ -518,8 +594,6 @@ def _path_points(path) -> np.ndarray:
 
 
 def _select_kin(mask: torch.Tensor, a, b):
-    from hintik.arm import Kinematics
-
     return Kinematics(
         points=torch.where(mask[:, None, None], a.points, b.points),
         jacobian=torch.where(mask[:, None, None], a.jacobian, b.jacobian),

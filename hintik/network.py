@@ -224,6 +224,14 @@ class WeightStep(NamedTuple):
     W: Tensor
 
 
+class _Factors(NamedTuple):
+    """Rank-one factors ``(z, delta)`` of the gradients of U, V, W: ``G = z delta^T``."""
+
+    U: tuple[Tensor, Tensor]
+    V: tuple[Tensor, Tensor]
+    W: tuple[Tensor, Tensor]
+
+
 class NetworkStep(NamedTuple):
     """Result of :meth:`HintNetwork.solve` for one control step.
 
@@ -476,6 +484,13 @@ class HintNetwork(nn.Module):
         net.dW.copy_(self.dW[idx])
         return net
 
+    def keep(self, index: Tensor) -> None:
+        """Keep only the episodes ``index`` ((B',) long), in place: B becomes B'."""
+        idx = index.to(self.U.device)
+        for k in self._STATE:
+            setattr(self, k, getattr(self, k)[idx])
+        self.batch = int(idx.numel())
+
     def reset_momentum(self, mask: Tensor | None = None) -> None:
         """Zero the previous steps ``dU, dV, dW`` of eq. (33) (all episodes, or a (B,) mask)."""
         for buf in (self.dU, self.dV, self.dW):
@@ -584,41 +599,38 @@ class HintNetwork(nn.Module):
         sol, _ = torch.linalg.solve_ex(K + self.config.mu * eye, r[:, :, None])
         return sol[:, :, 0]
 
-    def _directions(self, prob: _Problem, L: Layers) -> WeightStep:
-        """Back-propagation of delta_3, eqs. (35)-(37), and the gradients of eqs. (38)-(40)."""
+    def _directions(self, prob: _Problem, L: Layers) -> _Factors:
+        """Back-propagation of delta_3, eqs. (35)-(37): the gradients of eqs. (38)-(40)
+        as the rank-one factors ``(input, delta)`` of each layer, never as matrices."""
         d3 = self._delta3(prob, L)
         d2 = (1.0 - L.Z2[:, 1:] ** 2) * _bvec(self.W[:, 1:], d3)  # eq. (36)
         d1 = (1.0 - L.Z1[:, 1:] ** 2) * _bvec(self.V[:, 1:], d2)  # eq. (37)
-        return WeightStep(
-            U=prob.X[:, :, None] * d1[:, None, :],  # eq. (40): X delta_1^T
-            V=L.Z1[:, :, None] * d2[:, None, :],  # eq. (39): Z1 delta_2^T
-            W=L.Z2[:, :, None] * d3[:, None, :],  # eq. (38): Z2 delta_3^T
-        )
+        # eq. (40): X delta_1^T; eq. (39): Z1 delta_2^T; eq. (38): Z2 delta_3^T
+        return _Factors((prob.X, d1), (L.Z1, d2), (L.Z2, d3))
 
-    def _take_step(self, step: WeightStep, active: Tensor) -> None:
-        """Eq. (33): ``D(k) = alpha D(k-1) + eta G``, ``weight += D(k)``, on active rows."""
-        # an inactive row gets no change (its G may even be non-finite: where, not a factor)
-        a = active[:, None, None]
-        eta = self.eta[:, None, None]
+    def _take_step(self, step: _Factors, active: Tensor) -> None:
+        """Eq. (33): ``D(k) = alpha D(k-1) + eta G``, ``weight += D(k)``, on active rows.
+
+        ``G = z delta^T`` is applied as a rank-one ``addcmul`` (one pass over each weight
+        tensor, no gradient matrix is made). Without momentum (``alpha = 0`` in every
+        episode, the ``hint`` default) ``D`` plays no part in the update and is not kept:
+        ``dU, dV, dW`` then stay zero.
+        """
+        # an inactive row gets no change (its factors may even be non-finite: where on the
+        # small factors, never a multiplication by 0)
+        a = active[:, None]
+        coef = torch.where(active, self.eta, 0.0)[:, None]
         momentum = bool((self.alpha != 0).any())
-        keep = torch.where(active, self.alpha, 1.0)[:, None, None]  # inactive: D stays
-        every = bool(active.all())
-        for w, d, g in (
-            (self.U, self.dU, step.U),
-            (self.V, self.dV, step.V),
-            (self.W, self.dW, step.W),
-        ):
-            if every and not momentum:  # the common case: two passes over the weights
-                torch.mul(eta, g, out=d)
-                w.add_(d)
-                continue
-            step_ = torch.where(a, eta * g, 0.0)
-            if momentum:
-                d.mul_(keep).add_(step_)  # D(k) = alpha D(k-1) + eta G on active rows
-                w.add_(torch.where(a, d, 0.0))
-            else:  # alpha = 0 everywhere: D(k) = eta G
-                d.copy_(torch.where(a, step_, d))
-                w.add_(step_)
+        keep = torch.where(active, self.alpha, 1.0)[:, None, None] if momentum else None
+        for w, d, (z, delta) in zip((self.U, self.V, self.W), (self.dU, self.dV, self.dW),
+                                    step, strict=True):
+            z = torch.where(a, z, 0.0)[:, :, None]
+            g = torch.where(a, coef * delta, 0.0)[:, None, :]  # eta delta^T, 0 when inactive
+            if keep is None:
+                w.addcmul_(z, g)
+            else:
+                d.mul_(keep).addcmul_(z, g)  # D(k) = alpha D(k-1) + eta G on active rows
+                w.add_(torch.where(a[:, :, None], d, 0.0))
 
     def directions(self, dp: Tensor, dtheta_h: Tensor, J: Tensor) -> WeightStep:
         """Hand-derived descent directions ``-dE/d(U, V, W)`` at the current weights.
@@ -631,7 +643,8 @@ class HintNetwork(nn.Module):
             dp: (B, m) [m]; dtheta_h: (B, n) [rad]; J: (B, m, n) [m/rad].
         """
         prob = self._problem(dp, dtheta_h, J)
-        return self._directions(prob, self.layers(prob.X))
+        f = self._directions(prob, self.layers(prob.X))
+        return WeightStep(*(z[:, :, None] * d[:, None, :] for z, d in f))
 
     def grads_autograd(self, dp: Tensor, dtheta_h: Tensor, J: Tensor) -> WeightStep:
         """The same directions as :meth:`directions`, computed by ``torch.autograd``.

@@ -21,7 +21,7 @@ Two planners share this state:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import torch
 
@@ -115,6 +115,21 @@ class Path:
     @property
     def batch(self) -> int:
         return self.vertices.shape[0]
+
+    def rows(self, index: torch.Tensor) -> Path:
+        """The paths of episodes ``index`` (``(B',)`` long)."""
+        return Path(**{
+            f.name: None if (v := getattr(self, f.name)) is None else v[index]
+            for f in fields(self)
+        })
+
+    def put_rows(self, index: torch.Tensor, part: Path) -> Path:
+        """This path with the episodes ``index`` replaced by ``part`` (``part.batch`` rows)."""
+        return Path(**{
+            f.name: None if (v := getattr(self, f.name)) is None
+            else v.index_copy(0, index, getattr(part, f.name))
+            for f in fields(self)
+        })
 
     def _take(self, t: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
         ar = torch.arange(self.batch, device=idx.device)
@@ -436,6 +451,9 @@ class Segments:
                    vd=(v * d).sum(-1), vv=(v * v).sum(-1))
 
 
+_TIE = 1e-12  # [m^2] squared distances this close count as equal in project()
+
+
 def project(path: Path | Segments, points: torch.Tensor) -> Projection:
     """Project ``points`` ``(B, K, 3)`` onto the segments planned so far (the controller's view).
 
@@ -451,7 +469,12 @@ def project(path: Path | Segments, points: torch.Tensor) -> Projection:
     tc = torch.maximum(torch.minimum(t, g.hi[:, None, :]), g.lo[:, None, :])
     dist2 = (rel2 - 2 * tc * t + tc * tc).clamp_min(0.0)
     dist2 = torch.where(g.used[:, None, :], dist2, math.inf)
-    dmin2, k = dist2.min(-1)  # (B, K)
+    # the last segment within _TIE of the nearest: a point at a vertex (equally near two
+    # segments) gets the same segment whatever the rounding, in a batch as alone
+    dmin2 = dist2.amin(-1, keepdim=True)
+    slot = torch.arange(dist2.shape[-1], device=dist2.device)
+    k = torch.where(dist2 <= dmin2 + _TIE, slot, -1).amax(-1)  # (B, K)
+    dmin2 = dist2.gather(2, k[..., None])[..., 0]
     tk = tc.gather(2, k[..., None])[..., 0]
     arc = g.cum.gather(1, k) + tk
     kk = k[..., None].expand(B, K, 3)

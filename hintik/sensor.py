@@ -163,13 +163,23 @@ class ExploringSensor:
         self._seed = seed
         self._count: torch.Tensor | None = None
 
+    def keep(self, index: torch.Tensor) -> None:
+        """Keep only the episodes ``index`` (``(B',)`` long): their seeds and scan counts."""
+        seed = self._seed
+        if not isinstance(seed, int):
+            t = torch.as_tensor(seed, dtype=torch.int64).reshape(-1)
+            if t.numel() > 1:
+                self._seed = t.to(index.device)[index]
+        if self._count is not None:
+            self._count = self._count[index]
+
     def scan(
         self,
         origin: torch.Tensor,
         rotation: torch.Tensor,
         walls: torch.Tensor,
         wall_mask: torch.Tensor | None = None,
-        used: torch.Tensor | None = None,
+        rows: torch.Tensor | None = None,
     ) -> Scan:
         """Scan the walls from the end-effector (the simulator's side: it knows the walls).
 
@@ -177,8 +187,10 @@ class ExploringSensor:
             origin: ``(B, 3)`` [m] end-effector position.
             rotation: ``(B, 3, 3)`` end-effector orientation R_0^e.
             walls: ``(B, W, 2, 3)`` [m]; wall_mask: ``(B, W)`` bool or None.
-            used: ``(B,)`` bool, the episodes whose scan is used (their scan counter
-                advances); default all.
+            rows: ``(B',)`` long: the arguments are those episodes of the sensor's batch
+                (only their scan counters advance); default: the whole batch. A scan's
+                noise depends only on the episode's seed and its count of scans, so an
+                episode scans the same in any batch.
         """
         cfg = self.config
         dt, dev = origin.dtype, origin.device
@@ -197,13 +209,24 @@ class ExploringSensor:
         ranges = torch.clamp(r, max=cfg.max_range).reshape(B, Ny, Nz)
         if cfg.noise_std > 0:
             seed = torch.as_tensor(self._seed, dtype=torch.int64, device=dev).reshape(-1)
+            if rows is None:
+                if self._count is None or self._count.shape[0] != B:
+                    self._count = torch.zeros(B, dtype=torch.int64, device=dev)
+                count = self._count
+            else:
+                if self._count is None:
+                    raise ValueError("scan(rows=...) needs a first scan of the whole batch")
+                count = self._count[rows]
+                if seed.numel() > 1:
+                    seed = seed[rows]
             seed = seed.expand(B) if seed.numel() == 1 else seed
-            if self._count is None or self._count.shape[0] != B:
-                self._count = torch.zeros(B, dtype=torch.int64, device=dev)
             ray = torch.arange(Ny * Nz, dtype=torch.int64, device=dev).reshape(1, Ny, Nz)
-            key = (seed * 1_000_003 + self._count)[:, None, None] * 65_537 + ray
+            key = (seed * 1_000_003 + count)[:, None, None] * 65_537 + ray
             noise = _gaussian(key).to(dt)
-            self._count = self._count + (1 if used is None else used.long())
+            if rows is None:
+                self._count = self._count + 1
+            else:
+                self._count = self._count.index_add(0, rows, torch.ones_like(rows))
             returned = ranges < cfg.max_range
             noisy = (ranges + cfg.noise_std * noise).clamp(0.0, cfg.max_range * (1 - 1e-6))
             ranges = torch.where(returned, noisy, ranges)

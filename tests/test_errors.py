@@ -562,11 +562,17 @@ class Faulty(Controller):
     def __init__(self, bad: int, at: int, how: str) -> None:
         self.bad, self.at, self.how, self.k = bad, at, how, 0
 
+    def keep(self, index: torch.Tensor) -> None:
+        # finished rows are cut out: follow the faulty episode to its new row
+        super().keep(index)
+        rows = index.tolist()
+        self.bad = rows.index(self.bad) if self.bad in rows else -1
+
     def step(self, inp: StepInput) -> StepOutput:
         dth = (damped_pinv(inp.jacobian, 0.05) @ inp.dp[..., None])[..., 0]
         diverged = torch.zeros(dth.shape[0], dtype=torch.bool)
         self.k += 1
-        if self.k >= self.at:
+        if self.k >= self.at and self.bad >= 0:
             dth = dth.clone()
             if self.how == "nan":
                 dth[self.bad, 1] = math.nan

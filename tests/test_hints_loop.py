@@ -22,6 +22,7 @@ from hintik.hints import (
 from hintik.loop import RunConfig, simulate
 from hintik.planner import new_path, project, window
 from hintik.scenarios import START_POSES
+from hintik.sensor import SensorConfig
 from hintik.space import Space
 
 T = torch.float64
@@ -217,3 +218,46 @@ def test_dead_end_stops_blocked_before_the_cap() -> None:
     assert not ep.metrics.collided
     # it stopped short of the cap (1.2 m deep) by about the planner's standoff
     assert 0.8 < ep.metrics.depth < 1.2
+
+
+@pytest.mark.parametrize("name", ["hint-nn", "nullspace"])
+def test_finished_rows_cut_out_equal_episodes_run_alone(name: str) -> None:
+    """Episodes that finish at different steps are cut out of the batch (the controller's
+    and the sensor's state with them), and only the episodes that replan scan; each
+    episode still equals the same episode run alone (B = 1)."""
+    from hintik.controllers import make_controller
+
+    base = type(make_controller(name))
+    kept: list[int] = []
+
+    class Counting(base):  # type: ignore[misc, valid-type]
+        def keep(self, index: torch.Tensor) -> None:
+            kept.append(int(index.numel()))
+            super().keep(index)
+
+    arm = Arm("planar3")
+    names = ["planar3-deadend", "planar3-bend60L", "planar3-narrow", "planar3-bend30R"]
+    spaces = [Space.load(n) for n in names]
+    th0 = np.radians(START_POSES["planar3"])
+    # range noise: each episode's scans must follow its own seed and scan count
+    cfg = RunConfig(controller=name, max_steps=700, sensor=SensorConfig(noise_std=0.003))
+    seeds = [3, 1, 4, 1]
+    r = simulate(arm, spaces, th0, cfg, controller=Counting(), seeds=seeds)
+    assert len(set(r.length.tolist())) > 1 and kept  # rows were cut out, more than once
+    assert kept[0] < len(spaces)
+    for b, sp in enumerate(spaces):
+        alone = simulate(arm, sp, th0, cfg, seeds=[seeds[b]])
+        a, e = r.episode(b), alone.episode(0)
+        assert (a.status, a.reason) == (e.status, e.reason)
+        assert a.theta.shape == e.theta.shape
+        for key in ("theta", "joints", "target", "clearance", "iters"):
+            np.testing.assert_allclose(getattr(a, key), getattr(e, key), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a.hint, e.hint, rtol=0, atol=1e-9, equal_nan=True)
+        T = int(r.length[b])
+        assert (r.tracking[b, : T + 1] == alone.tracking[0, : T + 1]).all()
+        np.testing.assert_allclose(r.psi_ratio[b, : T + 1], alone.psi_ratio[0, : T + 1],
+                                   rtol=0, atol=1e-9, equal_nan=True)
+        np.testing.assert_allclose(r.path_vertices[b], alone.path_vertices[0], atol=1e-9)
+        assert r.travelled[b] == pytest.approx(alone.travelled[0], abs=1e-9)
+        # after its end, an episode's rows repeat its last state
+        assert (r.theta[b, T:] == r.theta[b, T]).all()

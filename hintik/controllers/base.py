@@ -95,12 +95,26 @@ class Controller(ABC):
     uses_hint: ClassVar[bool] = False
     guarded: ClassVar[bool] = False
     needs_walls: ClassVar[bool] = False
+    #: attributes holding one row per episode, cut by :meth:`keep`
+    per_episode: ClassVar[tuple[str, ...]] = ("theta0",)
 
     def reset(
         self, *, batch: int, n: int, m: int, theta0: torch.Tensor, seed: int, walls: Any = None
     ) -> None:
         """Prepare for a rollout of ``batch`` episodes (``theta0``: ``(B, n)`` [rad])."""
         self.theta0 = theta0.clone()
+
+    def keep(self, index: torch.Tensor) -> None:
+        """Keep only the episodes ``index`` (``(B',)`` long, rows of the current batch).
+
+        The loop calls it when episodes have finished, so that they are no longer
+        computed. The default cuts the tensors named in ``per_episode``; a controller
+        with other per-episode state extends that tuple or overrides this method.
+        """
+        for name in self.per_episode:
+            value = getattr(self, name, None)
+            if isinstance(value, torch.Tensor):
+                setattr(self, name, value[index])
 
     @abstractmethod
     def step(self, inp: StepInput) -> StepOutput:

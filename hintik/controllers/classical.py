@@ -68,6 +68,7 @@ class Nullspace(Controller):
     """
 
     name = "nullspace"
+    per_episode = ("theta0", "theta_r")
 
     def __init__(self, gain: float = 0.1, theta_r: list[float] | None = None) -> None:
         self.gain = float(gain)

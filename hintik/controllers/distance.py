@@ -167,6 +167,7 @@ class Distance(Controller):
 
     name = "distance"
     needs_walls = True
+    per_episode = ("theta0", "walls", "wall_mask")
 
     def __init__(
         self,

@@ -55,6 +55,10 @@ class HintNN(Controller):
             batch, m, n, self.config, seed=seed, dtype=theta0.dtype, device=theta0.device
         )
 
+    def keep(self, index: torch.Tensor) -> None:
+        super().keep(index)
+        self.net.keep(index)
+
     def _hint_input(self, dtheta_h: torch.Tensor) -> torch.Tensor:
         return self.gain * dtheta_h
 
