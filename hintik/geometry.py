@@ -16,6 +16,7 @@ __all__ = [
     "closest_points",
     "segment_distance",
     "segment_distance_2d",
+    "segment_distance2_2d",
     "point_segment_distance",
     "segments_intersect",
 ]
@@ -213,20 +214,31 @@ def segment_distance_2d(p0: torch.Tensor, p1: torch.Tensor, q0: torch.Tensor, q1
     Collinear or touching segments fall to the end-point distances. Cheaper than
     :func:`segment_distance` for planar arms among planar walls.
     """
-    p0, p1, q0, q1 = p0[..., :2], p1[..., :2], q0[..., :2], q1[..., :2]
-    d1 = p1 - p0
-    d2 = q1 - q0
+    return torch.sqrt(segment_distance2_2d(p0, p1, q0, q1))
+
+
+def segment_distance2_2d(p0: torch.Tensor, p1: torch.Tensor, q0: torch.Tensor,
+                         q1: torch.Tensor) -> torch.Tensor:
+    """The square of :func:`segment_distance_2d` (no square root: take it after a min)."""
+    p0, q0 = p0[..., :2], q0[..., :2]
+    d1 = p1[..., :2] - p0
+    d2 = q1[..., :2] - q0
+    w = q0 - p0  # (..., 2), the full broadcast shape
 
     def cross(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
         return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
-    o1 = cross(d1, q0 - p0)
-    o2 = cross(d1, q1 - p0)
-    o3 = cross(d2, p0 - q0)
-    o4 = cross(d2, p1 - q0)
-    crossing = (o1 * o2 < 0) & (o3 * o4 < 0)
-    best = torch.minimum(
-        torch.minimum(point_segment_distance(p0, q0, q1), point_segment_distance(p1, q0, q1)),
-        torch.minimum(point_segment_distance(q0, p0, p1), point_segment_distance(q1, p0, p1)),
-    )
-    return torch.where(crossing, torch.zeros_like(best), best)
+    # orientations of q0, q1 about p and of p0, p1 about q, from three cross products
+    c12 = cross(d1, d2)
+    o1 = cross(d1, w)  # q0 about p
+    o3 = cross(w, d2)  # p0 about q
+    crossing = (o1 * (o1 + c12) < 0) & (o3 * (o3 - c12) < 0)
+    # the four end-point-to-segment distances in one pass: p0, p1 to q; q0, q1 to p
+    shape = torch.broadcast_shapes(d1.shape, d2.shape)
+    d1, d2 = d1.expand(shape), d2.expand(shape)
+    r = torch.stack([-w, d1 - w, w, w + d2], dim=-2)  # (..., 4, 2) from each segment's start
+    D = torch.stack([d2, d2, d1, d1], dim=-2)
+    t = ((r * D).sum(-1) / (D * D).sum(-1).clamp_min(_EPS)).clamp(0.0, 1.0)
+    diff = r - t[..., None] * D
+    best = (diff * diff).sum(-1).amin(-1)
+    return best.masked_fill(crossing, 0.0)

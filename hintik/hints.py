@@ -138,7 +138,7 @@ def links_inside(path: Path, joints: torch.Tensor, previous: torch.Tensor | None
 
 
 def place_behind(
-    path: Path | Segments, point: torch.Tensor, arc: torch.Tensor, length: torch.Tensor
+    path: Path | Segments, point: torch.Tensor, arc: torch.Tensor, length: torch.Tensor | float
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The point of the path behind ``point`` at Euclidean distance ``length``.
 
@@ -148,31 +148,31 @@ def place_behind(
 
     Args:
         path: the path, or its :class:`~hintik.planner.Segments` (shared within a step).
-        point: ``(B, 3)`` [m] on the path at arc length ``arc`` ``(B,)``; length: ``(B,)`` [m].
+        point: ``(B, 3)`` [m] on the path at arc length ``arc`` ``(B,)``; length: ``(B,)``
+            or one number [m].
 
     Returns:
         ``(q (B, 3), arc_q (B,))``; where none exists, q lies straight behind ``point``
         along the first segment's direction.
     """
     g = path if isinstance(path, Segments) else Segments.of(path)
+    ell = length[:, None] if isinstance(length, torch.Tensor) else length
     w = g.v - point[:, None, :]
     bw = (g.d * w).sum(-1)
-    disc = bw**2 - (w * w).sum(-1) + length[:, None] ** 2
-    sq = torch.sqrt(disc.clamp_min(0))
-    t = torch.stack([-bw - sq, -bw + sq], dim=-1)  # (B, S, 2): both circle-line roots
+    # both circle-line roots; sqrt of a negative discriminant (no intersection) is NaN,
+    # which fails every test below
+    sq = torch.sqrt(bw * bw - (w * w).sum(-1) + ell * ell)
+    t = torch.stack([-bw - sq, sq - bw], dim=-1)  # (B, S, 2)
     a = g.cum[..., None] + t
-    valid = ((g.used & (disc >= 0))[..., None] & (t >= g.lo[..., None] - 1e-12)
-             & (t <= g.L[..., None] + 1e-12) & (a < arc[:, None, None] - 1e-9))
-    a = torch.where(valid, a, -math.inf).reshape(a.shape[0], -1)
-    best_arc, kk = a.max(-1)
-    best_t = t.reshape(t.shape[0], -1).gather(1, kk[:, None])[:, 0]
-    best_k = kk // 2
+    ok = (t >= g.t_lo) & (t <= g.t_hi) & (a < (arc - 1e-9)[:, None, None])
+    best_arc, kk = torch.where(ok, a, -math.inf).flatten(1).max(-1)
+    best_t = t.flatten(1).gather(1, kk[:, None])
+    vd = g.vd6.gather(1, (kk // 2)[:, None, None].expand(-1, 1, 6))[:, 0]
+    q = torch.addcmul(vd[:, :3], best_t, vd[:, 3:])
     found = torch.isfinite(best_arc)
-    ar = torch.arange(point.shape[0], device=point.device)
-    q = g.v[ar, best_k] + best_t[:, None] * g.d[ar, best_k]
-    fallback = point - length[:, None] * g.d[:, 0]
-    q = torch.where(found[:, None], q, fallback)
-    return q, torch.where(found, best_arc, arc - length)
+    fallback = point - ell * g.d[:, 0]
+    return (torch.where(found[:, None], q, fallback),
+            torch.where(found, best_arc, arc - length))
 
 
 HINTS: dict[str, type[HintGenerator]] = {}
@@ -232,15 +232,16 @@ class PathHint(HintGenerator):
     def link_targets(self, ctx: HintContext) -> torch.Tensor:
         n = ctx.theta.shape[1]
         tip = ctx.target
-        tip_arc = ctx.path.travelled.clone()
+        tip_arc = ctx.path.travelled
         g = ctx.segments()
+        lengths = ctx.link_lengths.tolist()  # one arm per batch: the same for every episode
         out = []
         for j in range(n - 1, -1, -1):
-            base, base_arc = place_behind(g, tip, tip_arc, ctx.link_lengths[j].expand(tip.shape[0]))
-            d = tip - base
-            out.append(torch.atan2(d[:, 1], d[:, 0]))
+            base, base_arc = place_behind(g, tip, tip_arc, lengths[j])
+            out.append(tip - base)
             tip, tip_arc = base, base_arc
-        return torch.stack(out[::-1], dim=1)
+        d = torch.stack(out[::-1], dim=1)
+        return torch.atan2(d[..., 1], d[..., 0])
 
 
 def make_hint(name: str, **options: Any) -> HintGenerator:

@@ -341,6 +341,7 @@ def simulate(
     samples = torch.linspace(0, 1, 9, dtype=dtype, device=dev)
     n_win = int(math.ceil(reach / pcfg.segment_length)) + 2  # segments within the arm's reach
     c_cur = c0  # clearance of the current configuration
+    segs: Segments | None = None
 
     for _step in range(cfg.max_steps):
         active = status == _RUN
@@ -364,6 +365,7 @@ def simulate(
             inside = None if inside is None else inside[keep]
             path = path.rows(keep)
             ctrl.keep(keep)
+            segs = None
             sensor.keep(keep)
             B = int(keep.numel())
             nan_n, zeros_l = nan_n[:B], zeros_l[:B]
@@ -372,6 +374,7 @@ def simulate(
         # ---- plan: a new segment where the last one is done (tracking phase only)
         need = active & ~entering & path.segment_done
         if bool(need.any()):
+            segs = None  # the path changes
             # only the episodes that replan scan and plan (the others would be masked)
             idx = torch.nonzero(need).squeeze(1)
             sub = path.rows(idx)
@@ -391,8 +394,10 @@ def simulate(
         go = active & ~entering
         path = advance(path, pcfg, go)
         target = path.target
-        win = window(path, n_win)
-        segs = Segments.of(win)  # shared by every projection of this step
+        if segs is None:  # the window's segments change only when the path does
+            win0 = window(path, n_win)
+            segs = Segments.of(win0)  # shared by every projection until then
+        win = win0.follow(path)
         far = active & (torch.linalg.vector_norm(target - base, dim=-1) > reach * (1 - 1e-9))
         # ---- hint
         tips = project(segs, joints[:, 1:])

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from hintik.geometry import segment_distance, segment_distance_2d
+from hintik.geometry import segment_distance, segment_distance2_2d
 
 __all__ = ["clearance", "swept_clearance", "Swept", "EpisodeMetrics", "episode_metrics"]
 
@@ -46,10 +46,14 @@ def clearance(
     p1 = points[:, 1:, None, :]
     q0 = walls[:, None, :, 0, :]
     q1 = walls[:, None, :, 1, :]
-    kernel = segment_distance_2d if planar else segment_distance
-    d = kernel(p0, p1, q0, q1)  # (B, F-1, W)
+    if planar:  # squared distances; one square root after the minimum
+        d2 = segment_distance2_2d(p0, p1, q0, q1)  # (B, F-1, W)
+        if wall_mask is not None:
+            d2 = d2.masked_fill(~wall_mask[:, None, :], math.inf)
+        return torch.sqrt(d2.flatten(1).amin(-1))
+    d = segment_distance(p0, p1, q0, q1)  # (B, F-1, W)
     if wall_mask is not None:
-        d = torch.where(wall_mask[:, None, :], d, torch.full_like(d, math.inf))
+        d = d.masked_fill(~wall_mask[:, None, :], math.inf)
     return d.flatten(1).amin(-1)
 
 

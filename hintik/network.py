@@ -270,6 +270,9 @@ class _Problem(NamedTuple):
     dtheta_h: Tensor  # (B, n) [unit]
     target_error: Tensor  # (B,) [m] |dp - J dtheta*|, zero unless damped
     bad: Tensor  # (B,) bool, non-finite inputs (replaced by zeros above)
+    A: Tensor  # (B, m+n, n) [J; P]: the stopping test's residuals are b - A Z3
+    b: Tensor  # (B, m+n) [dp; P dtheta_h]
+    e_lim: Tensor  # (B,) [m] the Cartesian stopping limit, tol + target_error
 
 
 # Batched products use torch.bmm: with one intra-op thread per process (what the loop and
@@ -530,7 +533,7 @@ class HintNetwork(nn.Module):
         Args:
             X: (B, 1+m+n) input of eq. (22) (see :meth:`make_input`).
         """
-        one = torch.ones_like(X[:, :1])
+        one = X[:, :1]  # the input's leading 1
         Z1 = torch.cat([one, torch.tanh(_bvecT(X, self.U))], dim=1)  # eqs. (22), (28)
         Z2 = torch.cat([one, torch.tanh(_bvecT(Z1, self.V))], dim=1)  # eqs. (23), (29)
         Z3 = _bvecT(Z2, self.W)  # eq. (24), linear output
@@ -549,62 +552,65 @@ class HintNetwork(nn.Module):
                 f"{tuple(dp.shape)}, {tuple(dtheta_h.shape)}, {tuple(J.shape)}"
             )
         dt, dev = self.U.dtype, self.U.device
-        dp = dp.to(dtype=dt, device=dev)
-        dtheta_h = dtheta_h.to(dtype=dt, device=dev)
-        J = J.to(dtype=dt, device=dev)
-        bad = ~(dp.isfinite().all(1) & dtheta_h.isfinite().all(1) & J.isfinite().flatten(1).all(1))
-        # Non-finite rows are computed on zeros (flagged, never trained): no NaN leaks into
-        # the SVD or into the weights.
-        dp = torch.where(bad[:, None], 0.0, dp)
-        dtheta_h = torch.where(bad[:, None], 0.0, dtheta_h)
-        J = torch.where(bad[:, None, None], 0.0, J)
+        if any(t.dtype != dt or t.device != dev for t in (dp, dtheta_h, J)):
+            dp, dtheta_h, J = (t.to(dtype=dt, device=dev) for t in (dp, dtheta_h, J))
+        bad = ~torch.cat([dp, dtheta_h, J.flatten(1)], dim=1).isfinite().all(1)
+        if bool(bad.any()):
+            # Non-finite rows are computed on zeros (flagged, never trained): no NaN leaks
+            # into the SVD or into the weights.
+            dp = torch.where(bad[:, None], 0.0, dp)
+            dtheta_h = torch.where(bad[:, None], 0.0, dtheta_h)
+            J = torch.where(bad[:, None, None], 0.0, J)
         cfg = self.config
         J_pinv, P = damped_pinv(J, cfg.damping, cfg.singular_threshold)
-        target = _bvec(J_pinv, dp) + dtheta_h - _bvec(J_pinv, _bvec(J, dtheta_h))  # eq. (7)
+        target = _bvec(J_pinv, dp - _bvec(J, dtheta_h)) + dtheta_h  # eq. (7)
         target_error = (dp - _bvec(J, target)).norm(dim=1)
         c = self._unit
         one = torch.ones_like(dp[:, :1])
-        X = torch.cat([one, dp, dtheta_h / c], dim=1)
-        return _Problem(X, dp, J * c, target / c, P, dtheta_h / c, target_error, bad)
+        if c != 1.0:
+            dtheta_h, target, J = dtheta_h / c, target / c, J * c
+        X = torch.cat([one, dp, dtheta_h], dim=1)
+        A = torch.cat([J, P], dim=1)
+        b = torch.cat([dp, _bvec(P, dtheta_h)], dim=1)
+        return _Problem(X, dp, J, target, P, dtheta_h, target_error, bad, A, b,
+                        target_error + cfg.tol)
 
     # ------------------------------------------------------------- updates
-    def _kernel(self, X: Tensor, L: Layers) -> Tensor:
-        """Tangent kernel ``K = G G^T``, ``G = dZ3/d(U, V, W)``: (B, n, n).
+    def _kernel(self, X: Tensor, L: Layers, D1: Tensor, D2: Tensor, M: Tensor) -> Tensor:
+        """Tangent kernel plus the regulariser, ``K + mu I``, ``K = G G^T``,
+        ``G = dZ3/d(U, V, W)``: (B, n, n).
 
         ``K = |Z2|^2 I + |Z1|^2 W~^T D2^2 W~ + |X|^2 M^T D1^2 M`` with
         ``D_i = diag(1 - Z~_i^2)`` (eqs. 36-37) and ``M = V~ D2 W~`` (l1, n).
         """
-        Z1, Z2 = L.Z1, L.Z2
-        D1 = 1.0 - Z1[:, 1:] ** 2
-        D2 = 1.0 - Z2[:, 1:] ** 2
-        Wt, Vt = self.W[:, 1:], self.V[:, 1:]
-        M = torch.bmm(Vt, D2[:, :, None] * Wt)  # V~ D2 W~: (B, l1, n)
-        eye = torch.eye(self.n, dtype=X.dtype, device=X.device)
-        return (
-            (Z2 * Z2).sum(1)[:, None, None] * eye
-            + (Z1 * Z1).sum(1)[:, None, None] * _gram(Wt, D2 * D2)
-            + (X * X).sum(1)[:, None, None] * _gram(M, D1 * D1)
-        )
-
-    def _delta3(self, prob: _Problem, L: Layers) -> Tensor:
-        """Output local gradient delta_3 (B, n) of the variant."""
-        if self.variant == "paper":
-            e = prob.dp - _bvec(prob.J, L.Z3)  # eq. (30)
-            return _bvec(prob.J.mT, e)  # eq. (35): delta_3 = J^T e
-        r = prob.target - L.Z3  # = J# e + (I - J# J)(dtheta_h - Z3)
-        K = self._kernel(prob.X, L)
-        eye = torch.eye(self.n, dtype=K.dtype, device=K.device)
-        # K + mu I is symmetric positive definite (K >= |Z2|^2 I >= I); solve_ex does not
-        # raise, a failed row gives non-finite weights and is flagged as diverged.
-        sol, _ = torch.linalg.solve_ex(K + self.config.mu * eye, r[:, :, None])
-        return sol[:, :, 0]
+        Wt = self.W[:, 1:]
+        a = (L.Z1 * L.Z1).sum(1, keepdim=True) * (D2 * D2)  # |Z1|^2 D2^2: (B, l2)
+        c = (X * X).sum(1, keepdim=True) * (D1 * D1)  # |X|^2 D1^2: (B, l1)
+        K = torch.baddbmm(torch.bmm((Wt * a[:, :, None]).mT, Wt), (M * c[:, :, None]).mT, M)
+        K.diagonal(dim1=1, dim2=2).add_(((L.Z2 * L.Z2).sum(1) + self.config.mu)[:, None])
+        return K
 
     def _directions(self, prob: _Problem, L: Layers) -> _Factors:
         """Back-propagation of delta_3, eqs. (35)-(37): the gradients of eqs. (38)-(40)
-        as the rank-one factors ``(input, delta)`` of each layer, never as matrices."""
-        d3 = self._delta3(prob, L)
-        d2 = (1.0 - L.Z2[:, 1:] ** 2) * _bvec(self.W[:, 1:], d3)  # eq. (36)
-        d1 = (1.0 - L.Z1[:, 1:] ** 2) * _bvec(self.V[:, 1:], d2)  # eq. (37)
+        as the rank-one factors ``(input, delta)`` of each layer, never as matrices.
+
+        ``"paper"``: ``delta_3 = J^T e`` (eqs. 30, 35). ``"hint"``:
+        ``delta_3 = (K + mu I)^-1 r``, ``r = dtheta* - Z3 = J# e + (I - J# J)(dtheta_h - Z3)``.
+        With ``M = V~ D2 W~``, eq. (37)'s ``delta_1 = D1 V~ D2 W~ delta_3 = D1 M delta_3``.
+        """
+        D1 = 1.0 - L.Z1[:, 1:].square()
+        D2 = 1.0 - L.Z2[:, 1:].square()
+        Wt = self.W[:, 1:]
+        M = torch.bmm(self.V[:, 1:], D2[:, :, None] * Wt)  # V~ D2 W~: (B, l1, n)
+        if self.variant == "paper":
+            d3 = _bvec(prob.J.mT, prob.dp - _bvec(prob.J, L.Z3))  # eqs. (30), (35)
+        else:
+            # K + mu I is symmetric positive definite (K >= |Z2|^2 I >= I); solve_ex does
+            # not raise, a failed row gives non-finite weights and is flagged as diverged.
+            K = self._kernel(prob.X, L, D1, D2, M)
+            d3 = torch.linalg.solve_ex(K, (prob.target - L.Z3)[:, :, None])[0][:, :, 0]
+        d2 = D2 * _bvec(Wt, d3)  # eq. (36)
+        d1 = D1 * _bvec(M, d3)  # eq. (37)
         # eq. (40): X delta_1^T; eq. (39): Z1 delta_2^T; eq. (38): Z2 delta_3^T
         return _Factors((prob.X, d1), (L.Z1, d2), (L.Z2, d3))
 
@@ -618,19 +624,23 @@ class HintNetwork(nn.Module):
         """
         # an inactive row gets no change (its factors may even be non-finite: where on the
         # small factors, never a multiplication by 0)
+        every = bool(active.all())
         a = active[:, None]
-        coef = torch.where(active, self.eta, 0.0)[:, None]
+        coef = self.eta[:, None] if every else torch.where(a, self.eta[:, None], 0.0)
         momentum = bool((self.alpha != 0).any())
         keep = torch.where(active, self.alpha, 1.0)[:, None, None] if momentum else None
         for w, d, (z, delta) in zip((self.U, self.V, self.W), (self.dU, self.dV, self.dW),
                                     step, strict=True):
-            z = torch.where(a, z, 0.0)[:, :, None]
-            g = torch.where(a, coef * delta, 0.0)[:, None, :]  # eta delta^T, 0 when inactive
+            if every:
+                z, g = z[:, :, None], (coef * delta)[:, None, :]
+            else:  # eta delta^T, 0 where inactive
+                z = torch.where(a, z, 0.0)[:, :, None]
+                g = torch.where(a, coef * delta, 0.0)[:, None, :]
             if keep is None:
                 w.addcmul_(z, g)
             else:
                 d.mul_(keep).addcmul_(z, g)  # D(k) = alpha D(k-1) + eta G on active rows
-                w.add_(torch.where(a[:, :, None], d, 0.0))
+                w.add_(d if every else torch.where(a[:, :, None], d, 0.0))
 
     def directions(self, dp: Tensor, dtheta_h: Tensor, J: Tensor) -> WeightStep:
         """Hand-derived descent directions ``-dE/d(U, V, W)`` at the current weights.
@@ -728,16 +738,18 @@ class HintNetwork(nn.Module):
         c = self._unit
         max_iters = int(cfg.resolved("max_iters"))  # type: ignore[call-overload]
         Z3, iters, converged, diverged, running = state
+        m = self.m
         for k in range(k0, k1):
             L = self.layers(prob.X)
             Z3.copy_(torch.where(running[:, None], L.Z3, Z3))
-            e = (prob.dp - _bvec(prob.J, L.Z3)).norm(dim=1)
+            res = prob.b - _bvec(prob.A, L.Z3)  # [dp - J Z3; P (dtheta_h - Z3)]
+            e = res[:, :m].norm(dim=1)
             if self.variant == "paper":
                 ok = e <= cfg.tol
             else:
-                nu = _bvec(prob.P, prob.dtheta_h - L.Z3).norm(dim=1) * c
-                ok = (e <= cfg.tol + prob.target_error) & (nu <= cfg.null_tol)
-            bad = ~L.Z3.isfinite().all(1) | (L.Z3.norm(dim=1) * c > cfg.max_step)
+                ok = (e <= prob.e_lim) & (res[:, m:].norm(dim=1) <= cfg.null_tol / c)
+            # not finite, or too large (a NaN fails every comparison)
+            bad = ~(L.Z3.norm(dim=1) <= cfg.max_step / c)
             diverged |= running & bad
             converged |= running & ok & ~bad
             running &= ~(ok | bad)
@@ -824,14 +836,12 @@ class HintNetwork(nn.Module):
                 (self.U, self.V, self.W, self.dU, self.dV, self.dW), saved, strict=True
             ):
                 t.copy_(torch.where(restore.view(-1, 1, 1), s, t))
-        dtheta = torch.where((started & ~diverged)[:, None], Z3 * c, 0.0)
+        step = torch.where((started & ~diverged)[:, None], Z3, 0.0)  # [unit]
+        dtheta = step * c if c != 1.0 else step
         # Reported metrics in SI units.
-        J_si = prob.J / c
-        error = (prob.dp - _bvec(J_si, dtheta)).norm(dim=1)
-        null_error = _bvec(prob.P, prob.dtheta_h * c - dtheta).norm(dim=1)
-        inf = torch.full_like(error, math.inf)
-        error = torch.where(prob.bad, inf, error)
-        null_error = torch.where(prob.bad, inf, null_error)
+        res = prob.b - _bvec(prob.A, step)
+        error = torch.where(prob.bad, math.inf, res[:, : self.m].norm(dim=1))
+        null_error = torch.where(prob.bad, math.inf, res[:, self.m :].norm(dim=1) * c)
         return NetworkStep(
             dtheta=dtheta.to(dtype=out_dtype, device=out_device),
             iters=iters.to(out_device),

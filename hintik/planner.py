@@ -123,6 +123,12 @@ class Path:
             for f in fields(self)
         })
 
+    def follow(self, path: Path) -> Path:
+        """This path (a :func:`window` of ``path`` taken earlier, its segments unchanged
+        since) with ``path``'s current segment and progress."""
+        seg = path.seg if self.first is None else path.seg - self.first
+        return replace(self, seg=seg, s=path.s, travelled=path.travelled)
+
     def put_rows(self, index: torch.Tensor, part: Path) -> Path:
         """This path with the episodes ``index`` replaced by ``part`` (``part.batch`` rows)."""
         return Path(**{
@@ -419,7 +425,10 @@ class Segments:
         v, d: ``(B, S, 3)`` segment starts and unit directions; L, cum: ``(B, S)`` [m] lengths
         and global arc length at each start; lo, hi: ``(B, S)`` [m] the parameter range of
         each segment (the path's first slot extends backward, its last forward); used:
-        ``(B, S)`` bool; vd, vv: ``(B, S)`` v.d and v.v.
+        ``(B, S)`` bool (``unused`` its negation); vd, vv: ``(B, S)`` v.d and v.v; aug:
+        ``(B, 5, 2S)`` the augmented segment vectors of :func:`project`; slot: ``(S,)`` 0..S-1;
+        t_lo, t_hi: ``(B, S, 1)`` the parameter range :func:`~hintik.hints.place_behind`
+        searches (none on unused slots); vd6: ``(B, S, 6)`` v and d side by side.
     """
 
     v: torch.Tensor
@@ -431,6 +440,12 @@ class Segments:
     used: torch.Tensor
     vd: torch.Tensor
     vv: torch.Tensor
+    aug: torch.Tensor
+    unused: torch.Tensor
+    slot: torch.Tensor
+    t_lo: torch.Tensor
+    t_hi: torch.Tensor
+    vd6: torch.Tensor
 
     @classmethod
     def of(cls, path: Path) -> Segments:
@@ -446,9 +461,17 @@ class Segments:
         cum = torch.cumsum(L, dim=1) - L
         if path.arc0 is not None:
             cum = cum + path.arc0[:, None]
+        used = idx < count
+        vd, vv = (v * d).sum(-1), (v * v).sum(-1)
+        zero, one = torch.zeros_like(vd)[:, None, :], torch.ones_like(vd)[:, None, :]
+        aug = torch.cat([torch.cat([d.mT, zero, -vd[:, None, :]], dim=1),
+                         torch.cat([-2 * v.mT, one, vv[:, None, :]], dim=1)], dim=2)
         return cls(v=v, d=d, L=L, cum=cum, lo=torch.where(slot0, -math.inf, 0.0).to(L.dtype),
-                   hi=torch.where(idx == count - 1, math.inf, L), used=idx < count,
-                   vd=(v * d).sum(-1), vv=(v * v).sum(-1))
+                   hi=torch.where(idx == count - 1, math.inf, L), used=used, vd=vd, vv=vv,
+                   aug=aug, unused=~used, slot=idx[0],
+                   t_lo=torch.where(slot0, -math.inf, -1e-12).to(L.dtype)[..., None],
+                   t_hi=torch.where(used, L + 1e-12, -math.inf)[..., None],
+                   vd6=torch.cat([v, d], dim=-1))
 
 
 _TIE = 1e-12  # [m^2] squared distances this close count as equal in project()
@@ -459,22 +482,25 @@ def project(path: Path | Segments, points: torch.Tensor) -> Projection:
 
     ``seg`` indexes ``path``'s own slots (a :func:`window`'s when given one); ``arc`` is global.
     Works on ``(B, K, S)`` arrays only: with ``rel = p - v`` and a unit direction ``d``,
-    ``|rel - tc d|^2 = |rel|^2 - 2 tc (rel . d) + tc^2``, so no ``(B, K, S, 3)`` array is made.
+    ``|rel - tc d|^2 = |rel|^2 - 2 tc (rel . d) + tc^2``, so no ``(B, K, S, 3)`` array is made;
+    ``rel . d`` and ``|rel|^2`` come out of one batched product of augmented vectors,
+    ``[p, |p|^2, 1] . [d, 0, -v.d]`` and ``[p, |p|^2, 1] . [-2 v, 1, |v|^2]``.
     """
     g = path if isinstance(path, Segments) else Segments.of(path)
     B, K, _ = points.shape
-    t = torch.bmm(points, g.d.transpose(1, 2)) - g.vd[:, None, :]  # rel . d: (B, K, S)
-    rel2 = ((points * points).sum(-1)[:, :, None] - 2 * torch.bmm(points, g.v.transpose(1, 2))
-            + g.vv[:, None, :])
-    tc = torch.maximum(torch.minimum(t, g.hi[:, None, :]), g.lo[:, None, :])
-    dist2 = (rel2 - 2 * tc * t + tc * tc).clamp_min(0.0)
-    dist2 = torch.where(g.used[:, None, :], dist2, math.inf)
+    S = g.d.shape[1]
+    one = torch.ones_like(points[..., :1])
+    aug = torch.cat([points, (points * points).sum(-1, keepdim=True), one], dim=-1)  # (B,K,5)
+    both = torch.bmm(aug, g.aug)  # (B, K, 2S): rel . d, then |rel|^2
+    t, rel2 = both[..., :S], both[..., S:]
+    tc = torch.clamp(t, g.lo[:, None, :], g.hi[:, None, :])
+    dist2 = torch.addcmul(rel2, tc, torch.sub(tc, t, alpha=2.0))  # rel2 - 2 tc t + tc^2
+    dist2.masked_fill_(g.unused[:, None, :], math.inf)
     # the last segment within _TIE of the nearest: a point at a vertex (equally near two
     # segments) gets the same segment whatever the rounding, in a batch as alone
     dmin2 = dist2.amin(-1, keepdim=True)
-    slot = torch.arange(dist2.shape[-1], device=dist2.device)
-    k = torch.where(dist2 <= dmin2 + _TIE, slot, -1).amax(-1)  # (B, K)
-    dmin2 = dist2.gather(2, k[..., None])[..., 0]
+    k = torch.where(dist2 <= dmin2 + _TIE, g.slot, -1).amax(-1)  # (B, K)
+    dmin2 = dist2.gather(2, k[..., None])[..., 0].clamp_min(0.0)
     tk = tc.gather(2, k[..., None])[..., 0]
     arc = g.cum.gather(1, k) + tk
     kk = k[..., None].expand(B, K, 3)
