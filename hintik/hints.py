@@ -167,7 +167,7 @@ def place_behind(
     ok = (t >= g.t_lo) & (t <= g.t_hi) & (a < (arc - 1e-9)[:, None, None])
     best_arc, kk = torch.where(ok, a, -math.inf).flatten(1).max(-1)
     best_t = t.flatten(1).gather(1, kk[:, None])
-    vd = g.vd6.gather(1, (kk // 2)[:, None, None].expand(-1, 1, 6))[:, 0]
+    vd = g.vd6.gather(1, (kk >> 1)[:, None, None].expand(-1, 1, 6))[:, 0]  # kk // 2
     q = torch.addcmul(vd[:, :3], best_t, vd[:, 3:])
     found = torch.isfinite(best_arc)
     fallback = point - ell * g.d[:, 0]
@@ -224,7 +224,7 @@ class PathHint(HintGenerator):
         arc = ctx.tip_projection().arc  # tips of the links
         ramp = self.approach * ctx.link_lengths[None, :]
         x = ((arc + ramp) / ramp).clamp(0.0, 1.0)
-        w = x * x * (3 - 2 * x)  # smoothstep: C1 in the tip's position
+        w = x * x * torch.rsub(2 * x, 3.0)  # smoothstep 3x^2 - 2x^3: C1 in the tip's position
         current = link_angles(ctx.joints)
         target = current + w * wrap(self.link_targets(ctx) - current)
         return to_joint_hint(ctx, target, torch.ones_like(ctx.inside))

@@ -324,11 +324,12 @@ def simulate(
         tracking: torch.Tensor,
         clr: torch.Tensor,
         psi_r: torch.Tensor,
+        target: torch.Tensor,
     ) -> None:
         rec_rows.append(rows)
         rec["theta"].append(th)
         rec["joints"].append(kin.points)
-        rec["target"].append(path.target)
+        rec["target"].append(target)
         rec["hint"].append(theta_h)
         rec["iters"].append(iters)
         rec["tracking"].append(tracking)
@@ -337,8 +338,12 @@ def simulate(
 
     zeros_l = torch.zeros(B, dtype=torch.long, device=dev)
     psi_r = torch.full((B, n), math.nan, dtype=dtype, device=dev)
-    record(nan_n, zeros_l, torch.zeros(B, dtype=torch.bool, device=dev), c0, psi_r)
+    record(nan_n, zeros_l, torch.zeros(B, dtype=torch.bool, device=dev), c0, psi_r, path.target)
     samples = torch.linspace(0, 1, 9, dtype=dtype, device=dev)
+    why_rank = torch.arange(1, 6, device=dev)[:, None]
+    why_codes = torch.tensor([0] + [REASONS.index(r) for r in
+                                    ("cone", "tracking", "joint_limit", "joint_step", "reach")],
+                             device=dev)
     n_win = int(math.ceil(reach / pcfg.segment_length)) + 2  # segments within the arm's reach
     c_cur = c0  # clearance of the current configuration
     segs: Segments | None = None
@@ -368,7 +373,7 @@ def simulate(
             segs = None
             sensor.keep(keep)
             B = int(keep.numel())
-            nan_n, zeros_l = nan_n[:B], zeros_l[:B]
+            nan_n = nan_n[:B]
             active = status == _RUN
         joints = kin.points[:, jf]  # (B, n+1, 3)
         # ---- plan: a new segment where the last one is done (tracking phase only)
@@ -433,10 +438,9 @@ def simulate(
                 max_step=cfg.max_joint_step,
             )
         )
-        dth = torch.where(active[:, None], out.dtheta, torch.zeros_like(out.dtheta))
         # ---- guard
-        finite = torch.isfinite(dth).all(-1) & ~out.diverged
-        dth = torch.where(finite[:, None], dth, torch.zeros_like(dth))
+        finite = torch.isfinite(out.dtheta).all(-1) & ~out.diverged
+        dth = out.dtheta.masked_fill(~(active & finite)[:, None], 0.0)
         cand = th + dth
         kin_c = arm.kinematics(cand)
         jc = kin_c.points[:, jf]
@@ -461,8 +465,7 @@ def simulate(
         if ctrl.guarded and cfg.guard:
             # every part of a link past the mouth (arc > 0) must be in the corridor: inside
             # the space, or it is beside the tube, where only its walls' backs are
-            dist = torch.where(pr.arc > 0, pr.dist, torch.zeros_like(pr.dist))
-            dist = dist.reshape(B, n, -1).amax(-1)
+            dist = pr.dist.masked_fill(pr.arc <= 0, 0.0).reshape(B, n, -1).amax(-1)
             lim = cfg.cone_margin * diam[:, None] / 2
             cone_bad = (dist > lim).any(-1)
             # and a link that crosses the mouth (arc 0) must cross it through the opening:
@@ -474,33 +477,29 @@ def simulate(
             f = (-a0 / torch.where(crosses, a1 - a0, torch.ones_like(a0))).clamp(0, 1)
             lateral = side[..., :-1] + f * (side[..., 1:] - side[..., :-1])
             cone_bad = cone_bad | (crosses & (lateral.abs() > lim[..., None])).flatten(1).any(-1)
-        why = torch.zeros_like(reason)
-        for code, cond in (
-            (REASONS.index("cone"), cone_bad),
-            (REASONS.index("tracking"), track_bad),
-            (REASONS.index("joint_limit"), out_lim),
-            (REASONS.index("joint_step"), big),
-            (REASONS.index("reach"), far),
-        ):
-            why = torch.where(cond, torch.full_like(why, code), why)
-        blocked = active & finite & (why > 0)
+        # the reason of a block: the last of these that holds (reach outranks the rest)
+        conds = torch.stack([cone_bad, track_bad, out_lim, big, far])  # (5, B)
+        why = why_codes[(conds * why_rank).amax(0)]
+        run_ok = active & finite
+        blocked = run_ok & (why > 0)
         diverged = active & ~finite
-        ok = active & finite & (why == 0)
-        status = torch.where(blocked, torch.full_like(status, _BLOCKED), status)
+        ok = run_ok & (why == 0)
+        status = status.masked_fill(blocked, _BLOCKED).masked_fill(diverged, _DIVERGED)
         reason = torch.where(blocked, why, reason)
-        status = torch.where(diverged, torch.full_like(status, _DIVERGED), status)
         # ---- apply, then the evaluation's collision check of the motion
         c_b = clearance(kin_c.points, walls, wmask, planar=planar)
         swept = swept_clearance(arm.fk, th, cand, c_cur, c_b, radius, walls, wmask,
                                 planar=planar)
-        clr = torch.where(ok, swept.sampled, c_cur)
         hit = ok & (swept.lower <= 0)  # certified: a link touched a wall during the motion
-        clr = torch.where(hit, torch.zeros_like(clr), clr)
-        status = torch.where(hit, torch.full_like(status, _COLLIDED), status)
-        th = torch.where(ok[:, None], cand, th)
-        kin = _select_kin(ok, kin_c, kin)
-        c_cur = torch.where(ok, c_b, c_cur)
-        length = length + ok.long()
+        clr = torch.where(ok, swept.sampled, c_cur).masked_fill(hit, 0.0)
+        status = status.masked_fill(hit, _COLLIDED)
+        if bool(ok.all()):  # every episode takes its step (the common case)
+            th, kin, c_cur = cand, kin_c, c_b
+        else:
+            th = torch.where(ok[:, None], cand, th)
+            kin = _select_kin(ok, kin_c, kin)
+            c_cur = torch.where(ok, c_b, c_cur)
+        length = length + ok
         # psi_j / psi_j,max of the links inside (the paper's cone angle, eq. 3), new pose
         seg_dir = win.dirs.gather(1, pr.seg.reshape(B, n, -1)[..., -1:].expand(B, n, 3))
         v = jc[:, 1:] - jc[:, :-1]
@@ -512,10 +511,11 @@ def simulate(
             entrance_count = entrance_count + entering.long()
             settled = (dth_h.abs().amax(-1) < cfg.entrance_tol) if dth_h is not None else entering
             entering = entering & ~(settled | (entrance_count >= cfg.entrance_steps))
-        reached = (status == _RUN) & (path.travelled >= pcfg.depth - 1e-12)
-        status = torch.where(reached, torch.full_like(status, _REACHED), status)
+        if math.isfinite(pcfg.depth):
+            reached = (status == _RUN) & (path.travelled >= pcfg.depth - 1e-12)
+            status = status.masked_fill(reached, _REACHED)
         tracking = active & ~entering & ok
-        record(theta_h, torch.where(active, out.iters, zeros_l), tracking, clr, psi_r)
+        record(theta_h, out.iters.masked_fill(~active, 0), tracking, clr, psi_r, target)
         if on_step is not None:
             on_step(_step)
     status = torch.where(status == _RUN, torch.full_like(status, _MAXSTEPS), status)

@@ -279,6 +279,11 @@ class _Problem(NamedTuple):
 # the benchmarks use) it is as fast as a broadcast multiply-and-sum at B = 1 and 3-4x faster
 # at B >= 1024. (With several threads on a busy 2-core machine, bmm of these tiny matrices
 # can stall on thread start-up; the loop and the benchmarks run single-threaded.)
+def _norm(x: Tensor) -> Tensor:
+    """Row norms of (B, k) (``Tensor.norm`` goes through a slower Python wrapper)."""
+    return torch.linalg.vector_norm(x, dim=1)
+
+
 def _bvec(A: Tensor, x: Tensor) -> Tensor:
     """Batched matrix-vector product ``A x``: A (B, p, q), x (B, q) -> (B, p)."""
     return torch.bmm(A, x[:, :, None])[:, :, 0]
@@ -322,9 +327,12 @@ def damped_pinv(J: Tensor, damping: float, singular_threshold: float) -> tuple[T
     Su, s, Vh = torch.linalg.svd(J, full_matrices=False)
     s_min = s[..., -1]
     ratio = (s_min / singular_threshold).clamp(max=1.0)
-    lam2 = (damping**2) * (1.0 - ratio**2)  # (B,)
-    den = s**2 + lam2[:, None]
-    inv = torch.where(den > 0, s / torch.where(den > 0, den, torch.ones_like(den)), 0.0)
+    lam2 = torch.rsub(ratio.square(), 1.0) * damping**2  # (B,)
+    den = s.square() + lam2[:, None]
+    if damping > 0:  # den >= min(lambda^2, threshold^2) > 0
+        inv = s / den
+    else:
+        inv = torch.where(den > 0, s / torch.where(den > 0, den, torch.ones_like(den)), 0.0)
     J_pinv = _bmm(Vh.mT, inv[:, :, None] * Su.mT)
     eye = torch.eye(J.shape[-1], dtype=J.dtype, device=J.device)
     P = eye - _bmm(Vh.mT, Vh)
@@ -564,7 +572,7 @@ class HintNetwork(nn.Module):
         cfg = self.config
         J_pinv, P = damped_pinv(J, cfg.damping, cfg.singular_threshold)
         target = _bvec(J_pinv, dp - _bvec(J, dtheta_h)) + dtheta_h  # eq. (7)
-        target_error = (dp - _bvec(J, target)).norm(dim=1)
+        target_error = _norm(dp - _bvec(J, target))
         c = self._unit
         one = torch.ones_like(dp[:, :1])
         if c != 1.0:
@@ -598,8 +606,8 @@ class HintNetwork(nn.Module):
         ``delta_3 = (K + mu I)^-1 r``, ``r = dtheta* - Z3 = J# e + (I - J# J)(dtheta_h - Z3)``.
         With ``M = V~ D2 W~``, eq. (37)'s ``delta_1 = D1 V~ D2 W~ delta_3 = D1 M delta_3``.
         """
-        D1 = 1.0 - L.Z1[:, 1:].square()
-        D2 = 1.0 - L.Z2[:, 1:].square()
+        D1 = torch.rsub(L.Z1[:, 1:].square(), 1.0)
+        D2 = torch.rsub(L.Z2[:, 1:].square(), 1.0)
         Wt = self.W[:, 1:]
         M = torch.bmm(self.V[:, 1:], D2[:, :, None] * Wt)  # V~ D2 W~: (B, l1, n)
         if self.variant == "paper":
@@ -743,13 +751,13 @@ class HintNetwork(nn.Module):
             L = self.layers(prob.X)
             Z3.copy_(torch.where(running[:, None], L.Z3, Z3))
             res = prob.b - _bvec(prob.A, L.Z3)  # [dp - J Z3; P (dtheta_h - Z3)]
-            e = res[:, :m].norm(dim=1)
+            e = _norm(res[:, :m])
             if self.variant == "paper":
                 ok = e <= cfg.tol
             else:
-                ok = (e <= prob.e_lim) & (res[:, m:].norm(dim=1) <= cfg.null_tol / c)
+                ok = (e <= prob.e_lim) & (_norm(res[:, m:]) <= cfg.null_tol / c)
             # not finite, or too large (a NaN fails every comparison)
-            bad = ~(L.Z3.norm(dim=1) <= cfg.max_step / c)
+            bad = ~(_norm(L.Z3) <= cfg.max_step / c)
             diverged |= running & bad
             converged |= running & ok & ~bad
             running &= ~(ok | bad)
@@ -840,8 +848,8 @@ class HintNetwork(nn.Module):
         dtheta = step * c if c != 1.0 else step
         # Reported metrics in SI units.
         res = prob.b - _bvec(prob.A, step)
-        error = torch.where(prob.bad, math.inf, res[:, : self.m].norm(dim=1))
-        null_error = torch.where(prob.bad, math.inf, res[:, self.m :].norm(dim=1) * c)
+        error = torch.where(prob.bad, math.inf, _norm(res[:, : self.m]))
+        null_error = torch.where(prob.bad, math.inf, _norm(res[:, self.m :]) * c)
         return NetworkStep(
             dtheta=dtheta.to(dtype=out_dtype, device=out_device),
             iters=iters.to(out_device),

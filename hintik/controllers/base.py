@@ -161,8 +161,8 @@ def limit_redundancy(task: torch.Tensor, extra: torch.Tensor, max_step: float) -
     # per joint: |t + a e| <= M  <=>  a <= (M - t sign(e)) / |e|
     e_abs = extra.abs()
     limit = max_step * (1 - 1e-6)  # stay strictly inside the guard's limit despite rounding
-    room = (limit - task * torch.sign(extra)).clamp_min(0.0)
-    a = torch.where(e_abs > 1e-15, room / e_abs.clamp_min(1e-15), torch.full_like(e_abs, math.inf))
+    room = torch.rsub(task * torch.sign(extra), limit).clamp_min(0.0)
+    a = torch.where(e_abs > 1e-15, room / e_abs.clamp_min(1e-15), math.inf)
     a = a.amin(-1, keepdim=True).clamp(0.0, 1.0)
     return task + a * extra
 
