@@ -4,8 +4,10 @@ One :func:`simulate` of ``batch`` episodes for at most ``steps`` control steps,
 timed per step through its ``on_step`` hook. The step time is the median of the
 intervals between consecutive steps, so the set-up and the first step (warm-up,
 lazy initialisation) are left out; throughput is ``batch * intervals / time``.
-Finished episodes stay in the batch, masked, and cost the same as running ones,
-so that throughput counts every episode-slot of the batch.
+Throughput counts B episode-steps per step: the episodes of one bench share their
+tube and start, and run in lockstep. (Where episodes finish at different steps, the
+loop cuts finished rows out of the batch, and a step costs what its running
+episodes cost.)
 
 Speed is measured here and in ``benchmarks/``, never asserted in the tests.
 """

@@ -234,7 +234,7 @@ def segment_distance2_2d(p0: torch.Tensor, p1: torch.Tensor, q0: torch.Tensor,
     o3 = cross(w, d2)  # p0 about q
     crossing = (o1 * (o1 + c12) < 0) & (o3 * (o3 - c12) < 0)
     # the four end-point-to-segment distances in one pass: p0, p1 to q; q0, q1 to p
-    d1, d2 = d1.expand_as(w), d2.expand_as(w)  # w has the full broadcast shape
+    w, d1, d2 = torch.broadcast_tensors(w, d1, d2)
     r = torch.stack([-w, d1 - w, w, w + d2], dim=-2)  # (..., 4, 2) from each segment's start
     D = torch.stack([d2, d2, d1, d1], dim=-2)
     t = ((r * D).sum(-1) / (D * D).sum(-1).clamp_min(_EPS)).clamp(0.0, 1.0)

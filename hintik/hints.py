@@ -189,6 +189,11 @@ class HintGenerator(ABC):
 
     name: ClassVar[str] = ""
 
+    def keep(self, index: torch.Tensor) -> None:  # noqa: B027 (an optional hook)
+        """Keep only the episodes ``index`` (the loop cuts finished episodes out of the
+        batch). The built-in generators hold no per-episode state; one that does cuts it
+        here."""
+
     @abstractmethod
     def link_targets(self, ctx: HintContext) -> torch.Tensor:
         """``(B, n)`` [rad] absolute angles wanted for the links inside (others ignored)."""

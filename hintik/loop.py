@@ -316,7 +316,7 @@ def simulate(
     rows = torch.arange(B, device=dev)
     rec_rows: list[torch.Tensor] = []
     # what a finished episode leaves behind when its row is cut out
-    final = _Final(B, pcfg.max_segments)
+    final = _Final(B, pcfg.max_segments, torch.empty(0, dtype=dtype).numpy().dtype)
 
     def record(
         theta_h: torch.Tensor,
@@ -339,6 +339,7 @@ def simulate(
     zeros_l = torch.zeros(B, dtype=torch.long, device=dev)
     psi_r = torch.full((B, n), math.nan, dtype=dtype, device=dev)
     record(nan_n, zeros_l, torch.zeros(B, dtype=torch.bool, device=dev), c0, psi_r, path.target)
+    ended = torch.where(status != _RUN, 0, -1)  # record index of each episode's end
     samples = torch.linspace(0, 1, 9, dtype=dtype, device=dev)
     why_rank = torch.arange(1, 6, device=dev)[:, None]
     why_codes = torch.tensor([0] + [REASONS.index(r) for r in
@@ -358,18 +359,20 @@ def simulate(
             keep = torch.nonzero(active).squeeze(1)
             done = torch.nonzero(~active).squeeze(1)
             final.store(rows[done], status[done], reason[done], length[done], path.rows(done),
-                        psi_e[done])
+                        psi_e[done], ended[done])
             rows = rows[keep]
             th, c_cur, psi_r, psi_e = th[keep], c_cur[keep], psi_r[keep], psi_e[keep]
             kin = Kinematics(points=kin.points[keep], jacobian=kin.jacobian[keep],
                              rotation=kin.rotation[keep])
             walls, wmask, diam, pmax, base = (walls[keep], wmask[keep], diam[keep], pmax[keep],
                                               base[keep])
-            status, reason, length = status[keep], reason[keep], length[keep]
+            status, reason, length, ended = status[keep], reason[keep], length[keep], ended[keep]
             entering, entrance_count = entering[keep], entrance_count[keep]
             inside = None if inside is None else inside[keep]
             path = path.rows(keep)
             ctrl.keep(keep)
+            if hintgen is not None:
+                hintgen.keep(keep)
             segs = None
             sensor.keep(keep)
             B = int(keep.numel())
@@ -516,18 +519,20 @@ def simulate(
             status = status.masked_fill(reached, _REACHED)
         tracking = active & ~entering & ok
         record(theta_h, out.iters.masked_fill(~active, 0), tracking, clr, psi_r, target)
+        # the record index at which each episode ended (its later rows repeat this one)
+        ended = torch.where((ended < 0) & (status != _RUN), _step + 1, ended)
         if on_step is not None:
             on_step(_step)
     status = torch.where(status == _RUN, torch.full_like(status, _MAXSTEPS), status)
-    final.store(rows, status, reason, length, path, psi_e)
+    final.store(rows, status, reason, length, path, psi_e,
+                torch.where(ended < 0, len(rec_rows) - 1, ended))
     B = final.batch
-    # every row recorded at step t goes to its episode's slot t; an episode whose row was
-    # cut out repeats its last recorded state to the end
+    # every row recorded at step t goes to its episode's slot t; after the step an episode
+    # ended at, its slots repeat that step's row (whether or not its row was cut out)
     T1 = len(rec_rows)
     where_b = torch.cat(rec_rows).cpu().numpy()
     where_t = np.repeat(np.arange(T1), [len(r) for r in rec_rows])
-    last = np.zeros(B, dtype=np.int64)
-    np.maximum.at(last, where_b, where_t)
+    last = final.ended  # every episode was recorded up to its end
     src = np.minimum(np.arange(T1)[None, :], last[:, None])
     ar = np.arange(B)[:, None]
 
@@ -535,7 +540,7 @@ def simulate(
         vals = torch.cat(rec[key]).detach().cpu().numpy()
         out = np.empty((B, T1) + vals.shape[1:], dtype=vals.dtype)
         out[where_b, where_t] = vals
-        return out if len(rows) == B else out[ar, src]
+        return out[ar, src]
 
     return Rollout(
         arm=arm,
@@ -564,17 +569,18 @@ def simulate(
 class _Final:
     """Per-episode results of a rollout, filled as rows finish (global episode order)."""
 
-    def __init__(self, batch: int, max_segments: int) -> None:
+    def __init__(self, batch: int, max_segments: int, dtype: np.dtype) -> None:
         self.batch = batch
         self.status = np.zeros(batch, dtype=np.int64)
         self.reason = np.zeros(batch, dtype=np.int64)
         self.length = np.zeros(batch, dtype=np.int64)
-        self.vertices = np.zeros((batch, max_segments + 1, 3))
+        self.vertices = np.zeros((batch, max_segments + 1, 3), dtype=dtype)
         self.count = np.zeros(batch, dtype=np.int64)
-        self.psi_e = np.zeros(batch)
-        self.travelled = np.zeros(batch)
+        self.psi_e = np.zeros(batch, dtype=dtype)
+        self.travelled = np.zeros(batch, dtype=dtype)
+        self.ended = np.zeros(batch, dtype=np.int64)
 
-    def store(self, rows, status, reason, length, path, psi_e) -> None:
+    def store(self, rows, status, reason, length, path, psi_e, ended) -> None:
         if rows.numel() == 0:
             return
         r = rows.cpu().numpy()
@@ -585,6 +591,7 @@ class _Final:
         self.count[r] = path.count.cpu().numpy()
         self.psi_e[r] = psi_e.cpu().numpy()
         self.travelled[r] = path.travelled.cpu().numpy()
+        self.ended[r] = ended.cpu().numpy()
 
 
 def _path_points(path) -> np.ndarray:

@@ -329,10 +329,8 @@ def damped_pinv(J: Tensor, damping: float, singular_threshold: float) -> tuple[T
     ratio = (s_min / singular_threshold).clamp(max=1.0)
     lam2 = torch.rsub(ratio.square(), 1.0) * damping**2  # (B,)
     den = s.square() + lam2[:, None]
-    if damping > 0:  # den >= min(lambda^2, threshold^2) > 0
-        inv = s / den
-    else:
-        inv = torch.where(den > 0, s / torch.where(den > 0, den, torch.ones_like(den)), 0.0)
+    # den > 0 unless s = 0 undamped, where s / den is 0 / tiny = 0
+    inv = s / den.clamp_min(torch.finfo(den.dtype).tiny)
     J_pinv = _bmm(Vh.mT, inv[:, :, None] * Su.mT)
     eye = torch.eye(J.shape[-1], dtype=J.dtype, device=J.device)
     P = eye - _bmm(Vh.mT, Vh)
@@ -539,7 +537,8 @@ class HintNetwork(nn.Module):
         """Forward pass, eqs. (22)-(24) with a linear output, (28)-(29).
 
         Args:
-            X: (B, 1+m+n) input of eq. (22) (see :meth:`make_input`).
+            X: (B, 1+m+n) input of eq. (22) (see :meth:`make_input`); its first column is
+                the 1 of eq. (22), reused as the hidden layers' bias input.
         """
         one = X[:, :1]  # the input's leading 1
         Z1 = torch.cat([one, torch.tanh(_bvecT(X, self.U))], dim=1)  # eqs. (22), (28)

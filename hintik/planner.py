@@ -499,7 +499,8 @@ def project(path: Path | Segments, points: torch.Tensor) -> Projection:
     # the last segment within _TIE of the nearest: a point at a vertex (equally near two
     # segments) gets the same segment whatever the rounding, in a batch as alone
     dmin2 = dist2.amin(-1, keepdim=True)
-    k = torch.where(dist2 <= dmin2 + _TIE, g.slot, -1).amax(-1)  # (B, K)
+    # (a NaN point matches no slot: it gets slot 0, and a NaN distance)
+    k = torch.where(dist2 <= dmin2 + _TIE, g.slot, -1).amax(-1).clamp_min(0)  # (B, K)
     dmin2 = dist2.gather(2, k[..., None])[..., 0].clamp_min(0.0)
     tk = tc.gather(2, k[..., None])[..., 0]
     arc = g.cum.gather(1, k) + tk

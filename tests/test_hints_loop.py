@@ -220,7 +220,7 @@ def test_dead_end_stops_blocked_before_the_cap() -> None:
     assert 0.8 < ep.metrics.depth < 1.2
 
 
-@pytest.mark.parametrize("name", ["hint-nn", "nullspace"])
+@pytest.mark.parametrize("name", ["hint-nn", "nullspace", "distance"])
 def test_finished_rows_cut_out_equal_episodes_run_alone(name: str) -> None:
     """Episodes that finish at different steps are cut out of the batch (the controller's
     and the sensor's state with them), and only the episodes that replan scan; each
@@ -241,10 +241,13 @@ def test_finished_rows_cut_out_equal_episodes_run_alone(name: str) -> None:
     th0 = np.radians(START_POSES["planar3"])
     # range noise: each episode's scans must follow its own seed and scan count
     cfg = RunConfig(controller=name, max_steps=700, sensor=SensorConfig(noise_std=0.003))
-    seeds = [3, 1, 4, 1]
-    r = simulate(arm, spaces, th0, cfg, controller=Counting(), seeds=seeds)
-    assert len(set(r.length.tolist())) > 1 and kept  # rows were cut out, more than once
-    assert kept[0] < len(spaces)
+    seeds = [3, 1, 4, 5]
+    ctrl = Counting()
+    if hasattr(ctrl, "use_arm"):
+        ctrl.use_arm(arm)
+    r = simulate(arm, spaces, th0, cfg, controller=ctrl, seeds=seeds)
+    assert len(set(r.length.tolist())) > 1
+    assert len(kept) >= 2 and kept == sorted(kept, reverse=True)  # cut out, more than once
     for b, sp in enumerate(spaces):
         alone = simulate(arm, sp, th0, cfg, seeds=[seeds[b]])
         a, e = r.episode(b), alone.episode(0)
@@ -259,5 +262,8 @@ def test_finished_rows_cut_out_equal_episodes_run_alone(name: str) -> None:
                                    rtol=0, atol=1e-9, equal_nan=True)
         np.testing.assert_allclose(r.path_vertices[b], alone.path_vertices[0], atol=1e-9)
         assert r.travelled[b] == pytest.approx(alone.travelled[0], abs=1e-9)
-        # after its end, an episode's rows repeat its last state
-        assert (r.theta[b, T:] == r.theta[b, T]).all()
+        # after the step it ended at (T + 1: a blocked step is not applied), an episode's
+        # rows repeat that step's row
+        e = min(T + 1, r.theta.shape[1] - 1)
+        for arr in (r.theta, r.joints, r.iters, r.tracking, r.clearance):
+            assert (arr[b, e:] == arr[b, e]).all()

@@ -9,6 +9,7 @@ walls; the one exception, the map-aware reference ``distance``, declares
 from __future__ import annotations
 
 import math
+import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -111,10 +112,22 @@ class Controller(ABC):
         computed. The default cuts the tensors named in ``per_episode``; a controller
         with other per-episode state extends that tuple or overrides this method.
         """
+        theta0 = getattr(self, "theta0", None)
+        batch = theta0.shape[0] if isinstance(theta0, torch.Tensor) else None
         for name in self.per_episode:
             value = getattr(self, name, None)
             if isinstance(value, torch.Tensor):
                 setattr(self, name, value[index])
+        for name, value in vars(self).items():  # a per-episode table the class forgot?
+            if (isinstance(value, torch.Tensor) and value.ndim >= 2 and batch is not None
+                    and value.shape[0] == batch and name not in self.per_episode
+                    and batch != int(index.numel())):
+                warnings.warn(
+                    f"controller {self.name or type(self).__name__!r}: attribute {name!r} has "
+                    f"one row per episode but is not in per_episode; it was not cut with the "
+                    f"finished episodes (name it in per_episode or override keep)",
+                    stacklevel=2,
+                )
 
     @abstractmethod
     def step(self, inp: StepInput) -> StepOutput:
