@@ -214,6 +214,7 @@ def simulate(
     check_start: bool = True,
     seeds: Any = None,
     on_step: Callable[[int], None] | None = None,
+    inference: bool = True,
 ) -> Rollout:
     """Run episodes of the closed loop.
 
@@ -228,10 +229,36 @@ def simulate(
         seeds: ``(B,)`` per-episode seeds of the controller's initial weights (default: every
             episode ``config.seed``); episode b then runs exactly as alone with its seed.
         on_step: called with the step index after every control step (timing, progress).
+        inference: run under ``torch.inference_mode()`` (nothing in the loop needs
+            gradients; small operations cost about a fifth less). Tensors made during the
+            rollout (the controller's state, what a hook keeps) are then inference
+            tensors: clone them outside to train on them, or pass ``False`` for a
+            controller or hint generator that uses autograd inside its step.
 
     Returns:
         A :class:`Rollout`.
     """
+    with torch.inference_mode(inference):
+        return _simulate(arm, space, theta0, config, batch=batch, controller=controller,
+                         hint=hint, device=device, dtype=dtype, check_start=check_start,
+                         seeds=seeds, on_step=on_step)
+
+
+def _simulate(
+    arm: Arm,
+    space: Space | list[Space],
+    theta0: Any,
+    config: RunConfig | None,
+    *,
+    batch: int | None,
+    controller: Controller | None,
+    hint: HintGenerator | None,
+    device: str | torch.device,
+    dtype: torch.dtype,
+    check_start: bool,
+    seeds: Any,
+    on_step: Callable[[int], None] | None,
+) -> Rollout:
     import time
 
     t_start = time.perf_counter()

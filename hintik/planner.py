@@ -25,6 +25,7 @@ from dataclasses import dataclass, fields, replace
 
 import torch
 
+from hintik._chunks import row_blocks
 from hintik.errors import ConfigError, UnknownNameError
 from hintik.sensor import Heading, Scan
 
@@ -447,6 +448,14 @@ class Segments:
     t_hi: torch.Tensor
     vd6: torch.Tensor
 
+    def block(self, rows: slice, batch: int) -> Segments:
+        """The rows ``rows`` of a batch of ``batch`` (fields broadcast over rows stay)."""
+        return Segments(**{
+            f.name: v[rows] if (v := getattr(self, f.name)).shape[0] == batch and v.ndim > 1
+            else v
+            for f in fields(self)
+        })
+
     @classmethod
     def of(cls, path: Path) -> Segments:
         S = path.lengths.shape[1]
@@ -487,6 +496,16 @@ def project(path: Path | Segments, points: torch.Tensor) -> Projection:
     ``[p, |p|^2, 1] . [d, 0, -v.d]`` and ``[p, |p|^2, 1] . [-2 v, 1, |v|^2]``.
     """
     g = path if isinstance(path, Segments) else Segments.of(path)
+    B, K, _ = points.shape
+    cpu = points.device.type == "cpu"
+    blocks = row_blocks(B, K * g.d.shape[1] * points.element_size(), None if cpu else 0)
+    if len(blocks) == 1:
+        return _project(g, points)
+    parts = [_project(g.block(sl, B), points[sl]) for sl in blocks]  # cache-sized blocks
+    return Projection(*(torch.cat([getattr(p, f.name) for p in parts]) for f in fields(Projection)))
+
+
+def _project(g: Segments, points: torch.Tensor) -> Projection:
     B, K, _ = points.shape
     S = g.d.shape[1]
     one = torch.ones_like(points[..., :1])

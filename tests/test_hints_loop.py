@@ -267,3 +267,14 @@ def test_finished_rows_cut_out_equal_episodes_run_alone(name: str) -> None:
         e = min(T + 1, r.theta.shape[1] - 1)
         for arr in (r.theta, r.joints, r.iters, r.tracking, r.clearance):
             assert (arr[b, e:] == arr[b, e]).all()
+
+
+def test_inference_mode_changes_nothing_but_speed() -> None:
+    arm = Arm("planar3")
+    space = Space.load("planar3-bend45L")
+    th0 = np.radians(START_POSES["planar3"])
+    cfg = RunConfig(max_steps=40)
+    a = simulate(arm, space, th0, cfg)
+    b = simulate(arm, space, th0, cfg, inference=False)
+    np.testing.assert_array_equal(a.theta, b.theta)
+    np.testing.assert_array_equal(a.iters, b.iters)
