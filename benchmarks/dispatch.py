@@ -18,6 +18,7 @@ run on this machine:
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import sys
 import time
@@ -66,6 +67,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--compile", action="store_true", help="also time torch.compile")
     ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--out", default=None, help="also write the table to this Markdown file")
     a = ap.parse_args()
     torch.set_num_threads(1)
     f64 = torch.float64
@@ -99,17 +101,24 @@ def main() -> None:
     with count:
         simulate(arm, space, th0, RunConfig(max_steps=a.steps))
     calls = count.n / a.steps
-    print(f"machine: {platform.processor() or platform.machine()}, torch {torch.__version__}, "
-          f"1 thread, float64")
-    print()
-    print("| what | us per call |")
-    print("|---|---:|")
-    for name, us in rows:
-        print(f"| {name} | {us:.1f} |")
-    print(f"| hint-nn control step, B = 1 (median; {calls:.0f} torch calls) | "
-          f"{1e3 * res.step_ms_median:.0f} |")
-    print()
-    print(f"{1e3 * res.step_ms_median / calls:.2f} us per torch call on average in the step")
+    lines = [
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"torch {torch.__version__}, 1 thread, float64",
+        "",
+        "| what | us per call |",
+        "|---|---:|",
+        *(f"| {name} | {us:.1f} |" for name, us in rows),
+        f"| hint-nn control step, B = 1 (median; {calls:.0f} torch calls) | "
+        f"{1e3 * res.step_ms_median:.0f} |",
+        "",
+        f"{1e3 * res.step_ms_median / calls:.2f} us per torch call on average in the step.",
+    ]
+    print("\n".join(lines))
+    if a.out:
+        Path(a.out).write_text(
+            "# What one torch call costs\n\nWritten by `python benchmarks/dispatch.py"
+            + (" --compile" if a.compile else "") + "`.\n\n" + "\n".join(lines) + "\n"
+        )
 
 
 if __name__ == "__main__":

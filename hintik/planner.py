@@ -119,9 +119,8 @@ class Path:
 
     def rows(self, index: torch.Tensor) -> Path:
         """The paths of episodes ``index`` (``(B',)`` long)."""
-        return Path(**{
-            f.name: None if (v := getattr(self, f.name)) is None else v[index]
-            for f in fields(self)
+        return replace(self, **{
+            f.name: v[index] for f in fields(self) if (v := getattr(self, f.name)) is not None
         })
 
     def follow(self, path: Path) -> Path:
@@ -132,10 +131,9 @@ class Path:
 
     def put_rows(self, index: torch.Tensor, part: Path) -> Path:
         """This path with the episodes ``index`` replaced by ``part`` (``part.batch`` rows)."""
-        return Path(**{
-            f.name: None if (v := getattr(self, f.name)) is None
-            else v.index_copy(0, index, getattr(part, f.name))
-            for f in fields(self)
+        return replace(self, **{
+            f.name: v.index_copy(0, index, getattr(part, f.name))
+            for f in fields(self) if (v := getattr(self, f.name)) is not None
         })
 
     def _take(self, t: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
@@ -216,7 +214,7 @@ def new_path(batch: int, capacity: int, start: torch.Tensor) -> Path:
 
 
 def _wall_at(a: torch.Tensor, b: torch.Tensor, m: torch.Tensor, at: torch.Tensor
-             ) -> tuple[torch.Tensor, torch.Tensor]:
+             ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Lateral distance of one side's wall at ``a = at``, from the scan points ``(a, b)``.
 
     A least-squares line b(a) through the side's points in the band, evaluated at the
