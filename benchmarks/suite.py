@@ -261,7 +261,12 @@ def write_markdown(
         "velocity for the critical point in the null space, Maciejewski-Klein style, and a "
         "velocity damper). It is the upper bound a map-free method is compared with, not a "
         "method of the paper. `hint-nn-paper` is the paper as written (fuzzy-paper hints, "
-        "bisector planner, no guard).",
+        "bisector planner, no guard). Its runs are sensitive to rounding: it trains by "
+        "momentum descent for up to 2000 iterations a step on hints that jump, so changes "
+        "in the last bits of its arithmetic (the order of a sum) send individual runs "
+        "elsewhere (between revisions of the network's code its collision count moved "
+        "between 96 and 97 of 108); the other controllers' rows stayed the same to the "
+        "printed digits.",
         "",
         "## Summary",
         "",
