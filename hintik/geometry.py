@@ -219,25 +219,33 @@ def segment_distance_2d(p0: torch.Tensor, p1: torch.Tensor, q0: torch.Tensor, q1
 
 def segment_distance2_2d(p0: torch.Tensor, p1: torch.Tensor, q0: torch.Tensor,
                          q1: torch.Tensor) -> torch.Tensor:
-    """The square of :func:`segment_distance_2d` (no square root: take it after a min)."""
-    p0, q0 = p0[..., :2], q0[..., :2]
-    d1 = p1[..., :2] - p0
-    d2 = q1[..., :2] - q0
-    w = q0 - p0  # (..., 2), the full broadcast shape
+    """The square of :func:`segment_distance_2d` (no square root: take it after a min).
 
-    def cross(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-        return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
-
+    Written on x and y separately: every array has the broadcast shape of the
+    segments, without a trailing coordinate axis (at large B, 4x less memory traffic
+    than vector operations on stacked end points).
+    """
+    px, py = p0[..., 0], p0[..., 1]
+    d1x, d1y = p1[..., 0] - px, p1[..., 1] - py
+    d2x, d2y = q1[..., 0] - q0[..., 0], q1[..., 1] - q0[..., 1]
+    wx, wy = q0[..., 0] - px, q0[..., 1] - py  # q0 - p0, the full broadcast shape
     # orientations of q0, q1 about p and of p0, p1 about q, from three cross products
-    c12 = cross(d1, d2)
-    o1 = cross(d1, w)  # q0 about p
-    o3 = cross(w, d2)  # p0 about q
+    c12 = d1x * d2y - d1y * d2x
+    o1 = d1x * wy - d1y * wx  # q0 about p
+    o3 = wx * d2y - wy * d2x  # p0 about q
     crossing = (o1 * (o1 + c12) < 0) & (o3 * (o3 - c12) < 0)
-    # the four end-point-to-segment distances in one pass: p0, p1 to q; q0, q1 to p
-    w, d1, d2 = torch.broadcast_tensors(w, d1, d2)
-    r = torch.stack([-w, d1 - w, w, w + d2], dim=-2)  # (..., 4, 2) from each segment's start
-    D = torch.stack([d2, d2, d1, d1], dim=-2)
-    t = ((r * D).sum(-1) / (D * D).sum(-1).clamp_min(_EPS)).clamp(0.0, 1.0)
-    diff = r - t[..., None] * D
-    best = (diff * diff).sum(-1).amin(-1)
+    inv1 = torch.reciprocal((d1x * d1x + d1y * d1y).clamp_min(_EPS))
+    inv2 = torch.reciprocal((d2x * d2x + d2y * d2y).clamp_min(_EPS))
+
+    def point_to(rx, ry, dx, dy, inv):  # squared distance of start + r to start + [0, 1] d
+        t = ((rx * dx + ry * dy) * inv).clamp(0.0, 1.0)
+        ex, ey = rx - t * dx, ry - t * dy
+        return ex * ex + ey * ey
+
+    # the four end-point-to-segment distances: p0, p1 to q; q0, q1 to p
+    to_q = torch.minimum(point_to(-wx, -wy, d2x, d2y, inv2),
+                         point_to(d1x - wx, d1y - wy, d2x, d2y, inv2))
+    to_p = torch.minimum(point_to(wx, wy, d1x, d1y, inv1),
+                         point_to(wx + d2x, wy + d2y, d1x, d1y, inv1))
+    best = torch.minimum(to_q, to_p)
     return best.masked_fill(crossing, 0.0)

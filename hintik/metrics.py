@@ -20,7 +20,6 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from hintik._chunks import row_blocks
 from hintik.geometry import segment_distance, segment_distance2_2d
 
 __all__ = ["clearance", "swept_clearance", "Swept", "EpisodeMetrics", "episode_metrics"]
@@ -32,7 +31,6 @@ def clearance(
     wall_mask: torch.Tensor | None,
     *,
     planar: bool = False,
-    _blocks: bool = True,
 ) -> torch.Tensor:
     """Minimum distance between the arm's link segments and the walls.
 
@@ -44,16 +42,6 @@ def clearance(
     Returns:
         ``(B,)`` [m]; 0 where a link touches or crosses a wall.
     """
-    B, F = points.shape[:2]
-    cpu = points.device.type == "cpu" and _blocks
-    blocks = row_blocks(B, (F - 1) * walls.shape[1] * 8 * points.element_size(),
-                        None if cpu else 0)
-    if len(blocks) > 1:  # cache-sized blocks of rows (the (B, F-1, W, 4, 2) table is large)
-        return torch.cat([
-            clearance(points[sl], walls[sl], None if wall_mask is None else wall_mask[sl],
-                      planar=planar, _blocks=False)
-            for sl in blocks
-        ])
     p0 = points[:, :-1, None, :]
     p1 = points[:, 1:, None, :]
     q0 = walls[:, None, :, 0, :]
