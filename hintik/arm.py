@@ -98,7 +98,9 @@ def _check_elements(xml: etree._Element, where: str) -> None:
                 raise RobotError(f"{label} has no <{role} link=...> (line {el.sourceline})")
         for tag, attrs in _NUMBERS.items():
             sub = subs.get(tag)
-            for attr, count in attrs if sub is not None else ():
+            if sub is None:
+                continue
+            for attr, count in attrs:
                 text = sub.get(attr)
                 if text is None:
                     continue

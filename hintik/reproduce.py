@@ -93,7 +93,7 @@ def reproduce(out: Path, *, quick: bool = False, progress: bool = False) -> dict
         entry["as_written"] = _scenario_metrics(paper)
         summary[key] = entry
         bar(key)
-    ex = run_example32(**({"epochs": 150, "n_samples": 1000} if quick else {}))
+    ex = run_example32(epochs=150, n_samples=1000) if quick else run_example32()
     summary["example32"] = {
         "case1": {
             "input": [31.25, 5.0, 2.0],

@@ -10,13 +10,13 @@ degrees inside.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import torch
 
 from hintik.controllers.base import Controller, StepInput, StepOutput, limit_redundancy, register
 from hintik.errors import ConfigError
-from hintik.network import HintNetwork, NetworkConfig, damped_pinv
+from hintik.network import HintNetwork, NetworkConfig, Variant, damped_pinv
 
 __all__ = ["HintNN", "HintNNPaper"]
 
@@ -35,7 +35,7 @@ class HintNN(Controller):
     name = "hint-nn"
     uses_hint = True
     guarded = True
-    variant = "hint"
+    variant: ClassVar[Variant] = "hint"
 
     def __init__(self, gain: float = 0.2, **network: Any) -> None:
         self.gain = float(gain)
@@ -82,7 +82,7 @@ class HintNNPaper(HintNN):
     """The network as written in the paper (eqs. 30-40, section 5's eta and alpha)."""
 
     name = "hint-nn-paper"
-    variant = "paper"
+    variant: ClassVar[Variant] = "paper"
 
     def __init__(self, **network: Any) -> None:
         super().__init__(gain=1.0, **network)
