@@ -15,6 +15,7 @@ import warnings
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytorch_kinematics as pk
@@ -231,8 +232,8 @@ class Arm:
         if not links:
             raise RobotError(f"{where}: the URDF has no links")
         joints = list(robot.joints)
-        by_child: dict[str, object] = {}
-        children: dict[str, list[object]] = {name: [] for name in links}
+        by_child: dict[str, Any] = {}  # yourdfpy Joint objects
+        children: dict[str, list[Any]] = {name: [] for name in links}
         for j in joints:
             for role, link in (("parent", j.parent), ("child", j.child)):
                 if link not in children:
@@ -243,7 +244,7 @@ class Arm:
                 raise RobotError(
                     f"{where}: link {j.child!r} has two parent joints "
                     f"({by_child[j.child].name!r}, {j.name!r})"
-                )  # type: ignore[attr-defined]
+                )
             by_child[j.child] = j
             children[j.parent].append(j)
         roots = [name for name in links if name not in by_child]

@@ -21,6 +21,7 @@ cast (differentiably) to the input's dtype and device in ``forward``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import torch
 from torch import Tensor, nn
@@ -128,6 +129,8 @@ class ProductTNorm(nn.Module):
             the fuzzy set of input ``l`` in the antecedent of rule ``k``.
         set_counts: optional (L,) number of sets of each input, to validate the table.
     """
+
+    rule_table: Tensor
 
     def __init__(
         self, rule_table: Sequence[Sequence[int]] | Tensor, set_counts: Sequence[int] | None = None
@@ -283,8 +286,9 @@ class RuleBase(nn.Module):
         """Eqs. (12)-(13) in the log domain: ``q_l: (B, ...)`` -> ``log h: (B, ..., K)``."""
         if len(q) != len(self.mfs):
             raise ValueError(f"expected {len(self.mfs)} inputs, got {len(q)}")
+        mfs = cast("list[GaussianMF]", list(self.mfs))
         return self.tnorm.log_forward(
-            *(mf.log_membership(x) for mf, x in zip(self.mfs, q, strict=True))
+            *(mf.log_membership(x) for mf, x in zip(mfs, q, strict=True))
         )
 
 

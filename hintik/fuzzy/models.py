@@ -240,6 +240,8 @@ class ConeAngleModel(nn.Module):
         trainable: whether the parameters receive gradients.
     """
 
+    consequent_index: Tensor
+
     def __init__(
         self,
         phi_centers: Floats | None = None,
@@ -361,6 +363,9 @@ class LinkHintModel(nn.Module):
         trainable: whether the sets receive gradients.
     """
 
+    block_a: Tensor
+    block_b: Tensor
+
     def __init__(
         self,
         role: Literal["end", "inner"] = "end",
@@ -418,6 +423,7 @@ class LinkHintModel(nn.Module):
             [phi_mf, psi_mf], [[_phi_index(a), _psi_index(b)] for a, b in table]
         )
         # Rule k's consequent as an index into the stacked candidate functions.
+        cand: tuple[str, ...]
         if role == "end":
             cand = ("-psi", "f1", "f2", "f1'", "f2'")
             first, second = TABLE2_FIRST, TABLE2_SECOND
