@@ -118,6 +118,41 @@ def test_window_projection_equals_full_projection() -> None:
     assert torch.allclose(full.dist[near], win.dist[near], atol=1e-12)
 
 
+def test_projection_in_row_blocks_equals_one_block(monkeypatch) -> None:
+    """At large B the projection runs on cache-sized blocks of rows; against the same
+    batch in one block, and against brute force on dense samples of the polyline."""
+    import hintik._chunks as chunks
+
+    pts = [(0.0, 0.0)] + [(0.3 * k, 0.05 * k * k) for k in range(1, 8)]
+    B = 700
+    rng = np.random.default_rng(1)
+    # every episode's path shifted differently, so that a row out of place shows
+    off = torch.tensor(rng.uniform(-0.3, 0.3, size=(B, 3)) * [1, 1, 0], dtype=T)
+    path = polyline_path(pts, batch=B)
+    from dataclasses import replace
+
+    path = replace(path, vertices=path.vertices + off[:, None, :])
+    p = torch.tensor(rng.uniform([-0.5, -0.5, 0], [2.5, 3.5, 0], size=(B, 27, 3)), dtype=T)
+    assert len(chunks.row_blocks(B, 27 * 9 * 8)) > 1  # this batch is cut into blocks
+    blocked = project(path, p)
+    monkeypatch.setattr(chunks, "BLOCK_BYTES", 1 << 40)
+    whole = project(path, p)
+    for f in ("seg", "arc", "t", "side", "dist"):
+        assert torch.equal(getattr(blocked, f), getattr(whole, f)), f
+    xy, arcs = dense(pts)
+    # the last segment extends forward too (the end-effector's segment)
+    a, b = np.array(pts[-2]), np.array(pts[-1])
+    u = (b - a) / np.linalg.norm(b - a)
+    s = np.linspace(0.0, 5.0, 20001)
+    xy = np.concatenate([xy, b + s[:, None] * u])
+    arcs = np.concatenate([arcs, arcs.max() + s])
+    q = (p - off[:, None, :])[::97, :, :2].reshape(-1, 2).numpy()
+    d = np.linalg.norm(q[:, None, :] - xy[None, :, :], axis=-1)
+    np.testing.assert_allclose(blocked.dist[::97].reshape(-1).numpy(), d.min(1), atol=2e-4)
+    np.testing.assert_allclose(blocked.arc[::97].reshape(-1).numpy(), arcs[d.argmin(1)],
+                               atol=2e-3)
+
+
 # ----------------------------------------------------------------- the path hint
 def test_path_hint_places_inside_joints_on_the_path() -> None:
     """theta_h's FK link directions equal the chords of joints placed on the path."""
