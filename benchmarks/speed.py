@@ -204,8 +204,9 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.repeat} times, the fastest kept.",
         "",
         "ms/step: median wall time of one batched control step (p90 beside it); "
-        "episode-steps/s: B x timed steps / their wall time (the B episodes share tube and "
-        "start and run in lockstep); iters/step: median online iterations per step; memory: "
+        "episode-steps/s: running episodes' steps in the timed steps / their wall time (the "
+        "B episodes share tube and start and run in lockstep: B x timed steps); "
+        "iters/step: median online iterations per step; memory: "
         "peak resident set of the process (CPU) or peak allocated device memory (CUDA) "
         "[MiB], and its growth during the run; x Jacobian: the step's time over one "
         "pytorch-kinematics Jacobian call (`Arm.jacobian`, FK + `jacobian_tensor`) at the same "

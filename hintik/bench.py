@@ -4,10 +4,10 @@ One :func:`simulate` of ``batch`` episodes for at most ``steps`` control steps,
 timed per step through its ``on_step`` hook. The step time is the median of the
 intervals between consecutive steps, so the set-up and the first step (warm-up,
 lazy initialisation) are left out; throughput is ``batch * intervals / time``.
-Throughput counts B episode-steps per step: the episodes of one bench share their
-tube and start, and run in lockstep. (Where episodes finish at different steps, the
-loop cuts finished rows out of the batch, and a step costs what its running
-episodes cost.)
+Throughput counts the episode-steps of running episodes only (an episode that has
+ended no longer counts, and the loop cuts finished rows out of the batch). The
+episodes of one bench share their tube and start, so they usually run in lockstep
+and every timed step counts B.
 
 Speed is measured here and in ``benchmarks/``, never asserted in the tests.
 """
@@ -44,7 +44,8 @@ class BenchResult:
         batch: episodes B; steps: control steps run (<= steps_requested: the loop stops
             once every episode has ended).
         step_ms_median, step_ms_p90: [ms] wall time of one batched control step.
-        episode_steps_per_s: B x timed steps / their wall time.
+        episode_steps_per_s: episode-steps of running episodes in the timed steps / their
+            wall time (B x timed steps while no episode has ended).
         loop_s: [s] the timed steps' wall time; total_s: [s] the whole ``simulate`` call.
         nn_iters_median: median online iterations per step over running episodes
             (0 for closed-form controllers).
@@ -218,7 +219,10 @@ def bench(
         timing = "per_step"
         loop_s = float(dt.sum())
         med, p90 = float(np.median(dt)), float(np.percentile(dt, 90))
-        eps = batch * len(dt) / loop_s if loop_s > 0 else math.inf
+        # the timed steps are 1 .. len(dt); an episode runs in steps 0 .. ended - 1
+        busy = (np.clip(r.ended - 1, 0, len(dt)).sum() if r.ended is not None
+                else batch * len(dt))
+        eps = float(busy) / loop_s if loop_s > 0 else math.inf
     else:
         timing = "total"
         loop_s = total

@@ -130,6 +130,8 @@ class Rollout:
         status, reason: ``(B,)`` strings; length: ``(B,)`` steps run.
         path_vertices: ``(B, S+1, 3)``, path_count: ``(B,)``; psi_e: ``(B,)`` [rad] (eq. 4).
         travelled: ``(B,)`` [m] path length tracked.
+        ended: ``(B,)`` the row (time index) of the step each episode ended at; it ran
+            (was computed) in steps ``0 .. ended - 1``; its later rows repeat row ``ended``.
     """
 
     arm: Arm
@@ -152,6 +154,7 @@ class Rollout:
     travelled: np.ndarray
     hint_used: bool = True
     wall_s: float = 0.0
+    ended: np.ndarray | None = None
 
     @property
     def batch(self) -> int:
@@ -590,6 +593,7 @@ def _simulate(
         travelled=final.travelled,
         hint_used=hintgen is not None,
         wall_s=time.perf_counter() - t_start,
+        ended=final.ended,
     )
 
 

@@ -288,6 +288,7 @@ def test_finished_rows_cut_out_equal_episodes_run_alone(name: str) -> None:
         a, e = r.episode(b), alone.episode(0)
         assert (a.status, a.reason) == (e.status, e.reason)
         assert a.theta.shape == e.theta.shape
+        assert r.ended[b] == alone.ended[0] == alone.theta.shape[1] - 1
         for key in ("theta", "joints", "target", "clearance", "iters"):
             np.testing.assert_allclose(getattr(a, key), getattr(e, key), rtol=0, atol=1e-9)
         np.testing.assert_allclose(a.hint, e.hint, rtol=0, atol=1e-9, equal_nan=True)
