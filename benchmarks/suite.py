@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
@@ -98,7 +99,8 @@ COLUMNS = [
 
 
 def run_robot(
-    robot: str, names: list[str], seeds: list[int], *, device: str, max_steps: int
+    robot: str, names: list[str], seeds: list[int], *, device: str, max_steps: int,
+    dtype: torch.dtype = torch.float64,
 ) -> tuple[list[dict[str, Any]], dict[str, list[Any]], list[Space]]:
     """Every controller on every tube of ``robot``: rows, seed-0 episodes, the spaces."""
     arm = Arm(robot)
@@ -115,7 +117,8 @@ def run_robot(
         batch_spaces = [sp for _ in ss for sp in spaces]
         per_episode = [s for s in ss for _ in spaces]
         t0 = time.perf_counter()
-        r = simulate(arm, batch_spaces, th0, cfg, controller=ctrl, seeds=per_episode, device=device)
+        r = simulate(arm, batch_spaces, th0, cfg, controller=ctrl, seeds=per_episode,
+                     device=device, dtype=dtype)
         wall = time.perf_counter() - t0
         loop_steps = max(1, r.theta.shape[1] - 1)
         ms = 1e3 * r.wall_s / loop_steps
@@ -382,6 +385,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controllers", default=",".join(ENTRIES))
     ap.add_argument("--max-steps", type=int, default=2000)
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--dtype", default="float64", choices=("float64", "float32"))
     ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs"))
     ap.add_argument("--no-plots", action="store_true")
     args = ap.parse_args(argv)
@@ -402,7 +406,8 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[dict[str, Any]] = []
     for robot in robots:
         rr, first, spaces = run_robot(
-            robot, names, seeds, device=args.device, max_steps=args.max_steps
+            robot, names, seeds, device=args.device, max_steps=args.max_steps,
+            dtype={"float64": torch.float64, "float32": torch.float32}[args.dtype],
         )
         rows.extend(rr)
         if not args.no_plots:
