@@ -137,6 +137,11 @@ class Kinematics:
         """``(B, 3)`` [m] end-effector position."""
         return self.points[:, -1]
 
+    def rows(self, index: torch.Tensor) -> Kinematics:
+        """The configurations ``index`` (``(B',)`` long) of the batch."""
+        return Kinematics(points=self.points[index], jacobian=self.jacobian[index],
+                          rotation=self.rotation[index])
+
 
 class Arm:
     """A serial arm from a URDF, with batched forward kinematics and Jacobian.

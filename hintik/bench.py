@@ -220,8 +220,7 @@ def bench(
         loop_s = float(dt.sum())
         med, p90 = float(np.median(dt)), float(np.percentile(dt, 90))
         # the timed steps are 1 .. len(dt); an episode runs in steps 0 .. ended - 1
-        busy = (np.clip(r.ended - 1, 0, len(dt)).sum() if r.ended is not None
-                else batch * len(dt))
+        busy = np.clip(r.ended - 1, 0, len(dt)).sum()
         eps = float(busy) / loop_s if loop_s > 0 else math.inf
     else:
         timing = "total"

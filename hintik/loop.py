@@ -152,9 +152,9 @@ class Rollout:
     path_count: np.ndarray
     psi_e: np.ndarray
     travelled: np.ndarray
+    ended: np.ndarray
     hint_used: bool = True
     wall_s: float = 0.0
-    ended: np.ndarray | None = None
 
     @property
     def batch(self) -> int:
@@ -392,8 +392,7 @@ def _simulate(
                         psi_e[done], ended[done])
             rows = rows[keep]
             th, c_cur, psi_r, psi_e = th[keep], c_cur[keep], psi_r[keep], psi_e[keep]
-            kin = Kinematics(points=kin.points[keep], jacobian=kin.jacobian[keep],
-                             rotation=kin.rotation[keep])
+            kin = kin.rows(keep)
             walls, wmask, diam, pmax, base = (walls[keep], wmask[keep], diam[keep], pmax[keep],
                                               base[keep])
             status, reason, length, ended = status[keep], reason[keep], length[keep], ended[keep]

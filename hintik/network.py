@@ -299,11 +299,6 @@ def _bmm(A: Tensor, C: Tensor) -> Tensor:
     return torch.bmm(A, C)
 
 
-def _gram(A: Tensor, d: Tensor) -> Tensor:
-    """``A^T diag(d) A`` per episode: A (B, p, q), d (B, p) -> (B, q, q)."""
-    return torch.bmm((A * d[:, :, None]).transpose(1, 2), A)
-
-
 def damped_pinv(J: Tensor, damping: float, singular_threshold: float) -> tuple[Tensor, Tensor]:
     """Damped pseudoinverse and null-space projector of a batch of Jacobians.
 

@@ -421,24 +421,20 @@ class Segments:
     """The per-segment quantities every projection of one step shares (built once a step).
 
     Attributes:
-        v, d: ``(B, S, 3)`` segment starts and unit directions; L, cum: ``(B, S)`` [m] lengths
-        and global arc length at each start; lo, hi: ``(B, S)`` [m] the parameter range of
-        each segment (the path's first slot extends backward, its last forward); used:
-        ``(B, S)`` bool (``unused`` its negation); vd, vv: ``(B, S)`` v.d and v.v; aug:
-        ``(B, 5, 2S)`` the augmented segment vectors of :func:`project`; slot: ``(S,)`` 0..S-1;
-        t_lo, t_hi: ``(B, S, 1)`` the parameter range :func:`~hintik.hints.place_behind`
-        searches (none on unused slots); vd6: ``(B, S, 6)`` v and d side by side.
+        v, d: ``(B, S, 3)`` segment starts and unit directions; cum: ``(B, S)`` [m] global
+        arc length at each start; lo, hi: ``(B, S)`` [m] the parameter range of each segment
+        (the path's first slot extends backward, its last forward); unused: ``(B, S)`` bool,
+        slots not planned yet; aug: ``(B, 5, 2S)`` the augmented segment vectors of
+        :func:`project`; slot: ``(S,)`` 0..S-1; t_lo, t_hi: ``(B, S, 1)`` the parameter range
+        :func:`~hintik.hints.place_behind` searches (none on unused slots); vd6:
+        ``(B, S, 6)`` v and d side by side.
     """
 
     v: torch.Tensor
     d: torch.Tensor
-    L: torch.Tensor
     cum: torch.Tensor
     lo: torch.Tensor
     hi: torch.Tensor
-    used: torch.Tensor
-    vd: torch.Tensor
-    vv: torch.Tensor
     aug: torch.Tensor
     unused: torch.Tensor
     slot: torch.Tensor
@@ -473,9 +469,9 @@ class Segments:
         zero, one = torch.zeros_like(vd)[:, None, :], torch.ones_like(vd)[:, None, :]
         aug = torch.cat([torch.cat([d.mT, zero, -vd[:, None, :]], dim=1),
                          torch.cat([-2 * v.mT, one, vv[:, None, :]], dim=1)], dim=2)
-        return cls(v=v, d=d, L=L, cum=cum, lo=torch.where(slot0, -math.inf, 0.0).to(L.dtype),
-                   hi=torch.where(idx == count - 1, math.inf, L), used=used, vd=vd, vv=vv,
-                   aug=aug, unused=~used, slot=idx[0],
+        return cls(v=v, d=d, cum=cum, lo=torch.where(slot0, -math.inf, 0.0).to(L.dtype),
+                   hi=torch.where(idx == count - 1, math.inf, L), aug=aug, unused=~used,
+                   slot=idx[0],
                    t_lo=torch.where(slot0, -math.inf, -1e-12).to(L.dtype)[..., None],
                    t_hi=torch.where(used, L + 1e-12, -math.inf)[..., None],
                    vd6=torch.cat([v, d], dim=-1))
