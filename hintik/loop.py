@@ -1,44 +1,53 @@
-"""The closed loop of the paper's Fig. 3, batched over episodes.
+"""The closed loop of the paper's Fig. 3, batched over episodes, as named stages.
 
-Per control step: (re)plan from a scan when a segment is done, advance p_d,
-compute the hint, ask the controller for a joint step, let the guard accept it
-or stop the episode ``blocked``, apply it, and let the evaluation (which knows
-the walls) stop an episode that touched a wall. An episode that finishes is
-masked; once a quarter of the rows have finished, they are cut out of every tensor
-of the loop (the controller's and the sensor's state included), so a batch costs
-what its running episodes cost.
+One control step is, in order (each stage a function below, over one state):
 
-The guard decides from the arm's own model, the plan and d_r only:
+1. :func:`plan_stage` (robot side): where the current segment is done, the robot asks
+   for a scan, and the planner turns it into the next segment (or stops the episode
+   ``blocked``: ``no_opening`` at the mouth, ``dead_end`` inside);
+2. :func:`advance_stage`: p_d moves along the path;
+3. :func:`hint_stage`: the hint generator proposes theta_h;
+4. :func:`control_stage`: the controller proposes a joint step;
+5. :func:`guard_stage`: the :class:`~hintik.guard.Guard` accepts the step or stops the
+   episode ``blocked`` with a reason;
+6. :func:`evaluate_stage` (simulator side): the motion is checked against the walls;
+   an episode that touched one is ``collided``;
+7. :func:`apply_stage`: accepted steps are taken, the entrance and the depth are
+   booked;
+8. :class:`~hintik.rollout.Recorder`: the step is recorded.
 
-* ``reach``: p_d farther from the first joint than the arm can reach;
-* ``tracking``: the step would leave the end-effector more than ``tracking_tol`` from p_d;
-* ``joint_step``: a joint would move more than ``max_joint_step`` in one step;
-* ``joint_limit``: a joint would leave its limits;
-* ``cone`` (hint controllers): a link inside would leave its cone, generalised
-  from eq. (3): a link of length a_j pivoting on the path at psi_j,max reaches
-  ``d_r / 2`` from it, so the guard keeps every point of an inside link within
-  ``cone_margin * d_r / 2`` of the planned path, and a link crossing the mouth
-  (the path's start) must cross it within ``cone_margin * d_r / 2`` of the start;
-* ``no_opening`` / ``dead_end``: the scan shows no way on.
+The robot side (stages 1-5 and 7, in :class:`RobotState`) knows the space only through
+the scans it asks for; the simulator side (:class:`WorldState`: the walls, the
+sensor's ray casting, the clearance) answers them and evaluates. Every per-episode
+tensor lives in one of the two states; once a quarter of the rows have finished, they
+are cut out of both by one ``keep(index)`` (:class:`Rows`), so a batch costs what its
+running episodes cost.
+
+The guard's limits, their reasons and their order are in :mod:`hintik.guard`.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 import torch
 
 from hintik.arm import Arm, Kinematics
-from hintik.controllers.base import Controller, StepInput, damped_pinv, make_controller
+from hintik.config import RunConfig
+from hintik.controllers.base import Controller, StepInput, StepOutput, make_controller
 from hintik.errors import ConfigError, PoseError
+from hintik.guard import Candidate, Guard
 from hintik.hints import HintContext, HintGenerator, inside_from_arc, make_hint
 from hintik.metrics import clearance, swept_clearance
 from hintik.planner import (
+    Path,
     PlannerConfig,
+    Projection,
     Segments,
     advance,
     append_segment,
@@ -47,127 +56,502 @@ from hintik.planner import (
     psi_max,
     window,
 )
-from hintik.sensor import ExploringSensor, SensorConfig
+from hintik.rollout import Outcomes, Recorder, Rollout
+from hintik.sensor import ExploringSensor, Scan
 from hintik.space import Space, SpaceBatch
+from hintik.status import (
+    BLOCKED,
+    COLLIDED,
+    DIVERGED,
+    MAX_STEPS,
+    REACHED,
+    REASONS,
+    RUNNING,
+    STATUS,
+    reason_code,
+)
 
-if TYPE_CHECKING:
-    from hintik.result import Episode
+__all__ = ["RunConfig", "Rollout", "simulate", "STATUS", "REASONS", "RobotState",
+           "WorldState", "Rows"]
 
-__all__ = ["RunConfig", "Rollout", "simulate", "STATUS", "REASONS"]
-
-STATUS = ("running", "reached", "blocked", "collided", "diverged", "max_steps")
-REASONS = ("", "reach", "tracking", "joint_step", "joint_limit", "cone", "no_opening", "dead_end")
-_RUN, _REACHED, _BLOCKED, _COLLIDED, _DIVERGED, _MAXSTEPS = range(6)
+_NO_OPENING, _DEAD_END = reason_code("no_opening"), reason_code("dead_end")
 
 
-@dataclass(frozen=True)
-class RunConfig:
-    """Settings of an episode (or a batch of them).
+class Rows:
+    """A dataclass of per-episode state whose rows are cut together by :meth:`keep`.
 
-    Attributes:
-        controller: registry name (``hintik.controllers.CONTROLLERS``).
-        controller_options: keyword options of the controller.
-        hint: hint generator name (``hintik.hints.HINTS``); used by hint controllers.
-        hint_options: keyword options of the hint generator.
-        sensor, planner: their settings.
-        max_steps: control steps at most (entrance included).
-        entrance: reconfigure toward the hint, holding the end-effector, before going in.
-        entrance_tol: [rad] the entrance ends when max |theta_h - theta| is below this.
-        entrance_steps: the entrance ends after this many steps at most.
-        max_joint_step: [rad] the guard's limit on one joint step.
-        tracking_tol: [m] the guard's limit on |p_d - p| after a step.
-        cone_margin: fraction of d_r / 2 an inside link may stray from the path (guard).
-        hysteresis: [m] of the inside/outside decision (r of the paper).
-        guard: apply the guard (``tracking``, ``joint_step``, ``joint_limit``, ``cone``);
-            ``False`` runs a controller as it is, ended only by reach, divergence,
-            collision or the step limit: how the paper's variants are measured.
-        seed: seed of the controller's initial weights and the sensor noise.
+    Every field holds one row per episode of the batch: a tensor (its first dimension),
+    an object with ``rows(index)`` returning the kept rows (:class:`~hintik.arm.Kinematics`,
+    :class:`~hintik.planner.Path`), an object with an in-place ``keep(index)`` (a
+    controller, a hint generator, the sensor, a cache), or ``None``. Anything else is an
+    error, so a forgotten piece of state cannot silently keep the rows of finished
+    episodes.
     """
 
-    controller: str = "hint-nn"
-    controller_options: dict[str, Any] = field(default_factory=dict)
-    hint: str = "path"
-    hint_options: dict[str, Any] = field(default_factory=dict)
-    sensor: SensorConfig = field(default_factory=SensorConfig)
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
-    max_steps: int = 2000
-    entrance: bool = True
-    entrance_tol: float = 1e-3
-    entrance_steps: int = 400
-    max_joint_step: float = math.radians(2.0)
-    tracking_tol: float = 1e-3
-    cone_margin: float = 0.9
-    hysteresis: float = 0.01
-    guard: bool = True
-    seed: int = 0
+    def keep(self, index: torch.Tensor) -> None:
+        """Keep the rows ``index`` (``(B',)`` long) of every field."""
+        for f in fields(self):  # type: ignore[arg-type]
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            if isinstance(v, torch.Tensor):
+                setattr(self, f.name, v[index])
+            elif hasattr(v, "rows"):
+                setattr(self, f.name, v.rows(index))
+            elif hasattr(v, "keep"):
+                v.keep(index)
+            else:
+                raise TypeError(f"{type(self).__name__}.{f.name}: cannot cut the rows of a "
+                                f"{type(v).__name__}")
 
-    def __post_init__(self) -> None:
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not (
-            0 <= self.seed < 2**63
-        ):
-            raise ConfigError(f"seed must be an integer in [0, 2**63), got {self.seed!r}")
-        if self.max_steps < 1:
-            raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
-        for name in ("max_joint_step", "tracking_tol", "cone_margin"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be a finite positive number, got {v!r}")
+
+class PathWindow:
+    """The last segments of the path and their :class:`~hintik.planner.Segments` table,
+    rebuilt only when the path changes (a replan, a cut)."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._win: Path | None = None
+        self._segs: Segments | None = None
+
+    def invalidate(self) -> None:
+        self._win = self._segs = None
+
+    def keep(self, index: torch.Tensor) -> None:
+        self.invalidate()
+
+    def get(self, path: Path) -> tuple[Segments, Path]:
+        """The window's segment table and the window following ``path``'s progress."""
+        if self._win is None or self._segs is None:
+            self._win = window(path, self.size)
+            self._segs = Segments.of(self._win)  # shared by every projection until then
+        return self._segs, self._win.follow(path)
 
 
 @dataclass
-class Rollout:
-    """The recorded batch. Arrays are ``(B, T + 1, ...)``; episode b is valid up to
-    ``length[b]`` (later rows repeat its last state).
+class RobotState(Rows):
+    """What the robot side knows and keeps, one row per running episode.
 
     Attributes:
-        theta: ``(B, T+1, n)`` [rad]; joints: ``(B, T+1, F, 3)`` [m]; target: ``(B, T+1, 3)`` [m].
-        hint: ``(B, T+1, n)`` [rad] theta_h (NaN where none was computed).
-        iters: ``(B, T+1)`` online iterations per step.
-        tracking: ``(B, T+1)`` bool, the end-effector was meant to be on p_d.
-        clearance: ``(B, T+1)`` [m] smallest clearance sampled in the motion into each step
-            (0 where the certified check found contact).
-        psi_ratio: ``(B, T+1, n)`` psi_j / psi_j,max for links inside (NaN outside).
-        status, reason: ``(B,)`` strings; length: ``(B,)`` steps run.
-        path_vertices: ``(B, S+1, 3)``, path_count: ``(B,)``; psi_e: ``(B,)`` [rad] (eq. 4).
-        travelled: ``(B,)`` [m] path length tracked.
-        ended: ``(B,)`` the row (time index) of the step each episode ended at; it ran
-            (was computed) in steps ``0 .. ended - 1``; its later rows repeat row ``ended``.
+        theta: ``(B, n)`` [rad] joint angles; kin: their kinematics (the arm's model).
+        path: the plan; window: its recent segments (cached).
+        status, reason, length, ended: ``(B,)`` long (:mod:`hintik.status` codes; steps
+            taken; the record index each episode ended at, -1 while running).
+        entering, entrance_count: ``(B,)`` the entrance phase (reconfiguring toward the hint).
+        inside: ``(B, n)`` bool links inside (None before the first step).
+        psi_e: ``(B,)`` [rad] eq. (4); psi_ratio: ``(B, n)`` psi_j / psi_j,max (NaN outside).
+        diameter: ``(B,)`` [m] d_r; psi_max: ``(B, n)`` eq. (3); base: ``(B, 3)`` the first joint.
+        no_hint: ``(B, n)`` NaN, recorded where no hint is computed.
+        controller, hints: the controller and the hint generator (None without hints).
+    """
+
+    theta: torch.Tensor
+    kin: Kinematics
+    path: Path
+    window: PathWindow
+    status: torch.Tensor
+    reason: torch.Tensor
+    length: torch.Tensor
+    ended: torch.Tensor
+    entering: torch.Tensor
+    entrance_count: torch.Tensor
+    inside: torch.Tensor | None
+    psi_e: torch.Tensor
+    psi_ratio: torch.Tensor
+    diameter: torch.Tensor
+    psi_max: torch.Tensor
+    base: torch.Tensor
+    no_hint: torch.Tensor
+    controller: Controller
+    hints: HintGenerator | None
+
+    @property
+    def active(self) -> torch.Tensor:
+        """``(B,)`` bool, episodes still running."""
+        return self.status == RUNNING
+
+    def stop(self, where: torch.Tensor, status: int, reason: torch.Tensor | int = 0) -> None:
+        """End the episodes ``where`` with ``status`` (and a blocked ``reason``)."""
+        self.status = self.status.masked_fill(where, status)
+        if isinstance(reason, int):
+            if reason:
+                self.reason = self.reason.masked_fill(where, reason)
+        else:
+            self.reason = torch.where(where, reason, self.reason)
+
+
+@dataclass
+class WorldState(Rows):
+    """The simulator's side: the walls, the sensor that scans them, the clearance.
+
+    Attributes:
+        rows: ``(B,)`` long, the global episode index of each row.
+        walls: ``(B, W, 2, 3)`` [m]; wall_mask: ``(B, W)`` bool.
+        clearance: ``(B,)`` [m] of the current configuration.
+        sensor: the simulated exploring sensor (its noise counters are per episode).
+    """
+
+    rows: torch.Tensor
+    walls: torch.Tensor
+    wall_mask: torch.Tensor
+    clearance: torch.Tensor
+    sensor: ExploringSensor
+
+    def scan(self, kin: Kinematics, index: torch.Tensor | None = None) -> Scan:
+        """A scan from the end-effector of the episodes ``index`` (default: all)."""
+        if index is None:
+            return self.sensor.scan(kin.ee, kin.rotation, self.walls, self.wall_mask)
+        return self.sensor.scan(kin.ee[index], kin.rotation[index], self.walls[index],
+                                self.wall_mask[index], rows=index)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What every step of a rollout shares (nothing per episode).
+
+    Attributes:
+        arm, config, guard: the arm, the run settings, the composed guard.
+        frames: ``(n + 1,)`` the frames of the joints, then the end link.
+        link_lengths, axis_sign, radius: ``(n,)`` per link (radius: the sweep bound).
+        reach: [m] sum of the link lengths; needed: [m] the range a scan needs.
+        task_dims: m, 2 (planar) or 3; planar: the 2-D clearance kernel applies.
+        samples: ``(9,)`` the points along a link the guard projects.
     """
 
     arm: Arm
-    spaces: tuple[Space, ...]
     config: RunConfig
-    theta: np.ndarray
-    joints: np.ndarray
-    target: np.ndarray
-    hint: np.ndarray
-    iters: np.ndarray
-    tracking: np.ndarray
-    clearance: np.ndarray
-    psi_ratio: np.ndarray
-    status: list[str]
-    reason: list[str]
-    length: np.ndarray
-    path_vertices: np.ndarray
-    path_count: np.ndarray
-    psi_e: np.ndarray
-    travelled: np.ndarray
-    ended: np.ndarray
-    hint_used: bool = True
-    wall_s: float = 0.0
+    guard: Guard
+    frames: torch.Tensor
+    link_lengths: torch.Tensor
+    axis_sign: torch.Tensor
+    radius: torch.Tensor
+    reach: float
+    needed: float
+    task_dims: int
+    planar: bool
+    samples: torch.Tensor
 
     @property
-    def batch(self) -> int:
-        return self.theta.shape[0]
+    def planner(self) -> PlannerConfig:
+        return self.config.planner
 
-    def episode(self, b: int = 0) -> Episode:
-        """Episode ``b`` alone, cut to its own length."""
-        from hintik.result import Episode
 
-        return Episode.from_rollout(self, b)
+# ---------------------------------------------------------------- the stages
 
-    def episodes(self) -> list[Episode]:
-        return [self.episode(b) for b in range(self.batch)]
+
+def plan_stage(fx: Setup, robot: RobotState, world: WorldState, sensor: ExploringSensor) -> None:
+    """Stage 1: a new segment where the last one is done (tracking phase only).
+
+    Only the episodes that replan scan and plan. No way on seen from inside the space
+    stops the episode ``blocked`` with ``dead_end``."""
+    need = robot.active & ~robot.entering & robot.path.segment_done
+    if not bool(need.any()):
+        return
+    robot.window.invalidate()  # the path changes
+    idx = torch.nonzero(need).squeeze(1)
+    sub = robot.path.rows(idx)
+    scan = world.scan(robot.kin, idx)
+    head = sensor.heading(scan, robot.kin.rotation[idx], preferred=sub.current_dir,
+                          needed=fx.needed)
+    every = torch.ones_like(idx, dtype=torch.bool)
+    sub, fail_s = append_segment(sub, fx.planner, head, scan, robot.diameter[idx], every)
+    robot.path = robot.path.put_rows(idx, sub)
+    fail = torch.zeros_like(need).index_put((idx,), fail_s)
+    robot.stop(fail, BLOCKED, _DEAD_END)
+
+
+def advance_stage(fx: Setup, robot: RobotState) -> tuple[torch.Tensor, torch.Tensor]:
+    """Stage 2: p_d advances on the tracking episodes. Returns p_d ``(B, 3)`` and
+    ``(B,)`` bool, p_d beyond the arm's reach."""
+    active = robot.active
+    robot.path = advance(robot.path, fx.planner, active & ~robot.entering)
+    target = robot.path.target
+    far = active & (torch.linalg.vector_norm(target - robot.base, dim=-1)
+                    > fx.reach * (1 - 1e-9))
+    return target, far
+
+
+def hint_stage(
+    fx: Setup, robot: RobotState, target: torch.Tensor, segs: Segments, win: Path
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Stage 3: which links are inside, and theta_h. Returns theta_h ``(B, n)`` (NaN
+    without hints) and theta_h - theta (None without hints)."""
+    joints = robot.kin.points[:, fx.frames]  # (B, n+1, 3)
+    tips = project(segs, joints[:, 1:])
+    robot.inside = inside_from_arc(tips.arc, robot.inside, fx.config.hysteresis)
+    if robot.hints is None:
+        return robot.no_hint, None
+    ctx = HintContext(theta=robot.theta, joints=joints, target=target, path=win,
+                      inside=robot.inside, link_lengths=fx.link_lengths,
+                      axis_sign=fx.axis_sign, psi_max=robot.psi_max, tips=tips, segs=segs)
+    theta_h = robot.hints(ctx)
+    return theta_h, theta_h - robot.theta
+
+
+def control_stage(
+    fx: Setup, robot: RobotState, target: torch.Tensor, far: torch.Tensor,
+    dtheta_h: torch.Tensor | None,
+) -> tuple[StepOutput, torch.Tensor, torch.Tensor]:
+    """Stage 4: the controller's joint step. Returns its output, dp and J (task rows)."""
+    m = fx.task_dims
+    dp = (target - robot.kin.ee)[:, :m]
+    J = robot.kin.jacobian[:, :m]
+    out = robot.controller.step(StepInput(
+        theta=robot.theta, jacobian=J, dp=dp, dtheta_h=dtheta_h, points=robot.kin.points,
+        active=robot.active & ~far, max_step=fx.config.max_joint_step,
+    ))
+    return out, dp, J
+
+
+@dataclass
+class Proposal:
+    """A candidate step as the robot side sees it, before the guard.
+
+    Attributes:
+        step: the guard's view (:class:`~hintik.guard.Candidate`).
+        kin: the kinematics after the step; links: ``(B, n + 1, 3)`` its joint positions.
+        projection: the 9 points per link the guard checks, on the path.
+        finite: ``(B,)`` bool, the controller's step is usable.
+    """
+
+    step: Candidate
+    kin: Kinematics
+    links: torch.Tensor
+    projection: Projection
+    finite: torch.Tensor
+
+
+def propose_stage(
+    fx: Setup, robot: RobotState, out: StepOutput, target: torch.Tensor, far: torch.Tensor,
+    dp: torch.Tensor, J: torch.Tensor, segs: Segments,
+) -> Proposal:
+    """Where the controller's step would take the arm (the arm's own model)."""
+    active = robot.active
+    finite = torch.isfinite(out.dtheta).all(-1) & ~out.diverged
+    dth = out.dtheta.masked_fill(~(active & finite)[:, None], 0.0)
+    cand = robot.theta + dth
+    kin_c = fx.arm.kinematics(cand)
+    jc = kin_c.points[:, fx.frames]
+    s = fx.samples[None, None, :, None]
+    pts = jc[:, :-1, None] + s * (jc[:, 1:] - jc[:, :-1])[:, :, None]
+    B = cand.shape[0]
+    pr = project(segs, pts.reshape(B, -1, 3))  # 9 points per link, the tip last
+    step = Candidate(dtheta=dth, theta=cand, ee=kin_c.ee, target=target, jacobian=J, dp=dp,
+                     out_of_reach=far, links=pr, diameter=robot.diameter)
+    return Proposal(step=step, kin=kin_c, links=jc, projection=pr, finite=finite)
+
+
+def guard_stage(fx: Setup, robot: RobotState, prop: Proposal) -> torch.Tensor:
+    """Stage 5: stop the episodes whose step the guard refuses (``blocked``) or whose
+    controller failed (``diverged``). Returns ``(B,)`` bool, the steps accepted."""
+    active = robot.active
+    why = fx.guard.check(prop.step)
+    run_ok = active & prop.finite
+    blocked = run_ok & (why > 0)
+    robot.stop(blocked, BLOCKED, why)
+    robot.stop(active & ~prop.finite, DIVERGED)
+    return run_ok & (why == 0)
+
+
+def evaluate_stage(
+    fx: Setup, robot: RobotState, world: WorldState, prop: Proposal, ok: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Stage 6 (simulator side): certify the accepted motions against the walls; a motion
+    that touched one ends its episode ``collided``. Returns the clearance to record and
+    that of the candidate pose, both ``(B,)`` [m]."""
+    c_b = clearance(prop.kin.points, world.walls, world.wall_mask, planar=fx.planar)
+    swept = swept_clearance(fx.arm.fk, robot.theta, prop.step.theta, world.clearance, c_b,
+                            fx.radius, world.walls, world.wall_mask, planar=fx.planar)
+    hit = ok & (swept.lower <= 0)  # certified: a link touched a wall during the motion
+    robot.stop(hit, COLLIDED)
+    clr = torch.where(ok, swept.sampled, world.clearance).masked_fill(hit, 0.0)
+    return clr, c_b
+
+
+def apply_stage(
+    fx: Setup, robot: RobotState, world: WorldState, prop: Proposal, ok: torch.Tensor,
+    c_b: torch.Tensor, dtheta_h: torch.Tensor | None, win: Path,
+) -> None:
+    """Stage 7: the accepted steps are taken; psi_j / psi_j,max, the entrance and the
+    depth are booked."""
+    if bool(ok.all()):  # every episode takes its step (the common case)
+        robot.theta, robot.kin, world.clearance = prop.step.theta, prop.kin, c_b
+    else:
+        robot.theta = torch.where(ok[:, None], prop.step.theta, robot.theta)
+        robot.kin = _select_kin(ok, prop.kin, robot.kin)
+        world.clearance = torch.where(ok, c_b, world.clearance)
+    robot.length = robot.length + ok
+    robot.psi_ratio = torch.where(ok[:, None], _psi_ratio(fx, robot, prop, win),
+                                  robot.psi_ratio)
+    if bool(robot.entering.any()):
+        robot.entrance_count = robot.entrance_count + robot.entering.long()
+        settled = ((dtheta_h.abs().amax(-1) < fx.config.entrance_tol) if dtheta_h is not None
+                   else robot.entering)
+        robot.entering = robot.entering & ~(
+            settled | (robot.entrance_count >= fx.config.entrance_steps))
+    depth = fx.planner.depth
+    if math.isfinite(depth):
+        robot.stop(robot.active & (robot.path.travelled >= depth - 1e-12), REACHED)
+
+
+def _psi_ratio(fx: Setup, robot: RobotState, prop: Proposal, win: Path) -> torch.Tensor:
+    """psi_j / psi_j,max of the links inside after the step (eq. 3; NaN outside)."""
+    B, n = robot.theta.shape
+    pr = prop.projection
+    tip_arc = pr.arc.reshape(B, n, -1)[..., -1]
+    ins_c = inside_from_arc(tip_arc, robot.inside, fx.config.hysteresis)
+    jc = prop.links
+    seg_dir = win.dirs.gather(1, pr.seg.reshape(B, n, -1)[..., -1:].expand(B, n, 3))
+    v = jc[:, 1:] - jc[:, :-1]
+    cosang = (v * seg_dir).sum(-1) / torch.linalg.vector_norm(v, dim=-1).clamp_min(1e-12)
+    return torch.where(ins_c, torch.arccos(cosang.clamp(-1, 1)) / robot.psi_max, math.nan)
+
+
+def _select_kin(mask: torch.Tensor, a: Kinematics, b: Kinematics) -> Kinematics:
+    return Kinematics(
+        points=torch.where(mask[:, None, None], a.points, b.points),
+        jacobian=torch.where(mask[:, None, None], a.jacobian, b.jacobian),
+        rotation=torch.where(mask[:, None, None], a.rotation, b.rotation),
+    )
+
+
+# ---------------------------------------------------------------- the rollout
+
+
+def _step(fx: Setup, robot: RobotState, world: WorldState, sensor: ExploringSensor,
+          rec: Recorder) -> None:
+    """One control step of every running episode (the stages in order), recorded."""
+    plan_stage(fx, robot, world, sensor)
+    active = robot.active
+    target, far = advance_stage(fx, robot)
+    segs, win = robot.window.get(robot.path)
+    theta_h, dtheta_h = hint_stage(fx, robot, target, segs, win)
+    out, dp, J = control_stage(fx, robot, target, far, dtheta_h)
+    prop = propose_stage(fx, robot, out, target, far, dp, J, segs)
+    ok = guard_stage(fx, robot, prop)
+    clr, c_b = evaluate_stage(fx, robot, world, prop, ok)
+    apply_stage(fx, robot, world, prop, ok, c_b, dtheta_h, win)
+    rec.record(world.rows, theta=robot.theta, joints=robot.kin.points, target=target,
+               hint=theta_h, iters=out.iters.masked_fill(~active, 0),
+               tracking=active & ~robot.entering & ok, clearance=clr,
+               psi=robot.psi_ratio)
+
+
+def _cut_finished(robot: RobotState, world: WorldState, outcomes: Outcomes) -> None:
+    """Store the finished episodes' outcomes and cut their rows out of both states."""
+    active = robot.active
+    keep = torch.nonzero(active).squeeze(1)
+    done = torch.nonzero(~active).squeeze(1)
+    outcomes.store(world.rows[done], status=robot.status[done], reason=robot.reason[done],
+                   length=robot.length[done], path=robot.path.rows(done),
+                   psi_e=robot.psi_e[done], ended=robot.ended[done])
+    robot.keep(keep)
+    world.keep(keep)
+
+
+def _run(fx: Setup, robot: RobotState, world: WorldState, sensor: ExploringSensor,
+         on_step: Callable[[int], None] | None) -> tuple[Recorder, Outcomes]:
+    """The rollout's steps until every episode has ended or ``max_steps``."""
+    cfg = fx.config
+    B = robot.theta.shape[0]
+    outcomes = Outcomes(B, cfg.planner.max_segments,
+                        torch.empty(0, dtype=robot.theta.dtype).numpy().dtype)
+    rec = Recorder()
+    rec.record(world.rows, theta=robot.theta, joints=robot.kin.points,
+               target=robot.path.target, hint=robot.no_hint,
+               iters=torch.zeros_like(robot.length),
+               tracking=torch.zeros_like(robot.entering), clearance=world.clearance,
+               psi=robot.psi_ratio)
+    for t in range(cfg.max_steps):
+        active = robot.active
+        n_run = int(active.sum())
+        if n_run == 0:
+            break
+        if 4 * (active.numel() - n_run) >= active.numel():
+            _cut_finished(robot, world, outcomes)  # a quarter of the rows have finished
+        _step(fx, robot, world, sensor, rec)
+        # the record index at which each episode ended (its later rows repeat this one)
+        robot.ended = torch.where((robot.ended < 0) & ~robot.active, t + 1, robot.ended)
+        if on_step is not None:
+            on_step(t)
+    robot.stop(robot.active, MAX_STEPS)
+    outcomes.store(world.rows, status=robot.status, reason=robot.reason, length=robot.length,
+                   path=robot.path, psi_e=robot.psi_e,
+                   ended=torch.where(robot.ended < 0, rec.steps - 1, robot.ended))
+    return rec, outcomes
+
+
+# ---------------------------------------------------------------- setting up
+
+
+def _components(
+    arm: Arm, cfg: RunConfig, controller: Controller | None, hint: HintGenerator | None
+) -> tuple[Controller, HintGenerator | None]:
+    ctrl = controller or make_controller(cfg.controller, **cfg.controller_options)
+    hintgen = None
+    if ctrl.uses_hint:
+        if not arm.is_planar:
+            raise ConfigError(
+                f"controller {ctrl.name!r} uses hints, which need a planar arm; "
+                f"{arm.name} is spatial"
+            )
+        hintgen = hint or make_hint(cfg.hint, **cfg.hint_options)
+    return ctrl, hintgen
+
+
+def _setup(arm: Arm, cfg: RunConfig, ctrl: Controller, planar: bool, dtype: torch.dtype,
+           dev: torch.device) -> Setup:
+    a_len = torch.tensor(arm.link_lengths, dtype=dtype, device=dev)
+    lo, hi = arm.limits(dtype, dev)
+    if cfg.guard:
+        guard = Guard.standard(max_step=cfg.max_joint_step, tol=cfg.tracking_tol, lower=lo,
+                               upper=hi, cone_margin=cfg.cone_margin if ctrl.guarded else None)
+    else:
+        guard = Guard.unguarded()
+    return Setup(
+        arm=arm, config=cfg, guard=guard,
+        frames=torch.tensor(arm.joint_frames + [arm.n_frames - 1], device=dev),
+        link_lengths=a_len,
+        axis_sign=torch.tensor(arm.axis_z_sign, dtype=dtype, device=dev),
+        radius=torch.tensor(arm.sweep_radius, dtype=dtype, device=dev),
+        reach=float(a_len.sum()),
+        needed=cfg.planner.segment_length + cfg.planner.standoff,
+        task_dims=arm.task_dims, planar=planar,
+        samples=torch.linspace(0, 1, 9, dtype=dtype, device=dev),
+    )
+
+
+def _start(
+    fx: Setup, th: torch.Tensor, sb: SpaceBatch, ctrl: Controller,
+    hintgen: HintGenerator | None, sensor: ExploringSensor, kin: Kinematics, c0: torch.Tensor,
+) -> tuple[RobotState, WorldState]:
+    """Both states at the start, with the first scan's segment planned (a scan that shows
+    no way in stops the episode ``blocked``, ``no_opening``)."""
+    cfg, dev = fx.config, th.device
+    B, n = th.shape
+    world = WorldState(rows=torch.arange(B, device=dev), walls=sb.walls, wall_mask=sb.mask,
+                       clearance=c0, sensor=sensor)
+    zeros = torch.zeros(B, dtype=torch.long, device=dev)
+    scan = world.scan(kin)
+    head = sensor.heading(scan, kin.rotation, needed=fx.needed)
+    path, fail = append_segment(new_path(B, cfg.planner.max_segments, kin.ee), cfg.planner,
+                                head, scan, sb.diameter,
+                                torch.ones(B, dtype=torch.bool, device=dev))
+    xe = kin.rotation[:, :, 0]
+    nan_n = torch.full((B, n), math.nan, dtype=th.dtype, device=dev)
+    robot = RobotState(
+        theta=th, kin=kin, path=path,
+        window=PathWindow(int(math.ceil(fx.reach / cfg.planner.segment_length)) + 2),
+        status=zeros, reason=zeros.clone(), length=zeros.clone(), ended=zeros.clone(),
+        entering=torch.full((B,), bool(cfg.entrance and ctrl.uses_hint), device=dev),
+        entrance_count=zeros.clone(), inside=None,
+        psi_e=torch.arccos((path.dirs[:, 0] * xe).sum(-1).clamp(-1, 1)),  # eq. (4)
+        psi_ratio=nan_n, diameter=sb.diameter, psi_max=psi_max(sb.diameter, fx.link_lengths),
+        base=kin.points[:, fx.frames[0]], no_hint=nan_n, controller=ctrl, hints=hintgen,
+    )
+    robot.stop(fail, BLOCKED, _NO_OPENING)
+    robot.ended = torch.where(robot.status != RUNNING, 0, -1)
+    return robot, world
 
 
 def _as_theta0(
@@ -247,6 +631,8 @@ def simulate(
                          seeds=seeds, on_step=on_step)
 
 
+
+
 def _simulate(
     arm: Arm,
     space: Space | list[Space],
@@ -262,8 +648,6 @@ def _simulate(
     seeds: Any,
     on_step: Callable[[int], None] | None,
 ) -> Rollout:
-    import time
-
     t_start = time.perf_counter()
     cfg = config or RunConfig()
     dev = torch.device(device)
@@ -272,372 +656,44 @@ def _simulate(
     th = _as_theta0(arm, theta0, batch, dtype, dev)
     B, n = th.shape
     sb = SpaceBatch.build(space, B, dtype, dev)
-    walls, wmask, diam = sb.walls, sb.mask, sb.diameter
-    ctrl = controller or make_controller(cfg.controller, **cfg.controller_options)
-    hintgen = None
-    if ctrl.uses_hint:
-        if not arm.is_planar:
-            raise ConfigError(
-                f"controller {ctrl.name!r} uses hints, which need a planar arm; "
-                f"{arm.name} is spatial"
-            )
-        hintgen = hint or make_hint(cfg.hint, **cfg.hint_options)
-    m = arm.task_dims
-    if seeds is not None:
-        seeds = [int(x) for x in np.asarray(seeds).reshape(-1)]
-        if len(seeds) != B:
-            raise ConfigError(f"got {len(seeds)} seeds for a batch of {B}")
+    ctrl, hintgen = _components(arm, cfg, controller, hint)
+    seed = _seeds(seeds, B, cfg.seed)
     if hasattr(ctrl, "use_arm"):  # controllers that need the arm's layout (distance)
         ctrl.use_arm(arm)
-    ctrl.reset(
-        batch=B,
-        n=n,
-        m=m,
-        theta0=th,
-        seed=seeds if seeds is not None else cfg.seed,
-        walls=(walls, wmask) if ctrl.needs_walls else None,
-    )
-    sensor = ExploringSensor(cfg.sensor, seed=seeds if seeds is not None else cfg.seed)
-    pcfg = cfg.planner
-    jf = torch.tensor(arm.joint_frames + [arm.n_frames - 1], device=dev)
-    a_len = torch.tensor(arm.link_lengths, dtype=dtype, device=dev)
-    sign = torch.tensor(arm.axis_z_sign, dtype=dtype, device=dev)
-    radius = torch.tensor(arm.sweep_radius, dtype=dtype, device=dev)
-    lo, hi = arm.limits(dtype, dev)
-    pmax = psi_max(diam, a_len)  # (B, n)
-    reach = float(a_len.sum())
-    base = None
-
+    ctrl.reset(batch=B, n=n, m=arm.task_dims, theta0=th, seed=seed,
+               walls=(sb.walls, sb.mask) if ctrl.needs_walls else None)
+    sensor = ExploringSensor(cfg.sensor, seed=seed)
     kin = arm.kinematics(th)
     # a planar arm among walls in z = 0: clearance in 2-D (same distances, fewer operations)
-    planar = arm.is_planar and bool((walls[..., 2] == 0).all())
-    c0 = clearance(kin.points, walls, wmask, planar=planar)
+    planar = arm.is_planar and bool((sb.walls[..., 2] == 0).all())
+    c0 = clearance(kin.points, sb.walls, sb.mask, planar=planar)
     if check_start and bool((c0 <= 0).any()):
         b = int(torch.nonzero(c0 <= 0)[0])
         raise PoseError(
             f"the start pose of episode {b} already touches a wall of {sb.spaces[b].name!r}"
         )
-    base = kin.points[:, jf[0]]
-
-    status = torch.zeros(B, dtype=torch.long, device=dev)
-    reason = torch.zeros(B, dtype=torch.long, device=dev)
-    length = torch.zeros(B, dtype=torch.long, device=dev)
-    path = new_path(B, pcfg.max_segments, kin.ee)
-    scan = sensor.scan(kin.ee, kin.rotation, walls, wmask)
-    needed = pcfg.segment_length + pcfg.standoff
-    head = sensor.heading(scan, kin.rotation, needed=needed)
-    path, fail = append_segment(
-        path, pcfg, head, scan, diam, torch.ones(B, dtype=torch.bool, device=dev)
-    )
-    status = torch.where(fail, torch.full_like(status, _BLOCKED), status)
-    reason = torch.where(fail, torch.full_like(reason, REASONS.index("no_opening")), reason)
-    xe = kin.rotation[:, :, 0]
-    psi_e = torch.arccos((path.dirs[:, 0] * xe).sum(-1).clamp(-1, 1))  # eq. (4)
-    entering = torch.full((B,), bool(cfg.entrance and ctrl.uses_hint), device=dev)
-    entrance_count = torch.zeros(B, dtype=torch.long, device=dev)
-    inside = None
-
-    nan_n = torch.full((B, n), math.nan, dtype=dtype, device=dev)
-    rec: dict[str, list[torch.Tensor]] = {
-        k: []
-        for k in ("theta", "joints", "target", "hint", "iters", "tracking", "clearance", "psi")
-    }
-    # rec_rows[t]: the episodes (global indices) of the rows recorded at step t
-    rows = torch.arange(B, device=dev)
-    rec_rows: list[torch.Tensor] = []
-    # what a finished episode leaves behind when its row is cut out
-    final = _Final(B, pcfg.max_segments, torch.empty(0, dtype=dtype).numpy().dtype)
-
-    def record(
-        theta_h: torch.Tensor,
-        iters: torch.Tensor,
-        tracking: torch.Tensor,
-        clr: torch.Tensor,
-        psi_r: torch.Tensor,
-        target: torch.Tensor,
-    ) -> None:
-        rec_rows.append(rows)
-        rec["theta"].append(th)
-        rec["joints"].append(kin.points)
-        rec["target"].append(target)
-        rec["hint"].append(theta_h)
-        rec["iters"].append(iters)
-        rec["tracking"].append(tracking)
-        rec["clearance"].append(clr)
-        rec["psi"].append(psi_r)
-
-    zeros_l = torch.zeros(B, dtype=torch.long, device=dev)
-    psi_r = torch.full((B, n), math.nan, dtype=dtype, device=dev)
-    record(nan_n, zeros_l, torch.zeros(B, dtype=torch.bool, device=dev), c0, psi_r, path.target)
-    ended = torch.where(status != _RUN, 0, -1)  # record index of each episode's end
-    samples = torch.linspace(0, 1, 9, dtype=dtype, device=dev)
-    why_rank = torch.arange(1, 6, device=dev)[:, None]
-    why_codes = torch.tensor([0] + [REASONS.index(r) for r in
-                                    ("cone", "tracking", "joint_limit", "joint_step", "reach")],
-                             device=dev)
-    n_win = int(math.ceil(reach / pcfg.segment_length)) + 2  # segments within the arm's reach
-    c_cur = c0  # clearance of the current configuration
-    segs: Segments | None = None
-
-    for _step in range(cfg.max_steps):
-        active = status == _RUN
-        n_run = int(active.sum())
-        if n_run == 0:
-            break
-        if 4 * (active.numel() - n_run) >= active.numel():
-            # a quarter of the rows have finished: cut them out of every tensor
-            keep = torch.nonzero(active).squeeze(1)
-            done = torch.nonzero(~active).squeeze(1)
-            final.store(rows[done], status[done], reason[done], length[done], path.rows(done),
-                        psi_e[done], ended[done])
-            rows = rows[keep]
-            th, c_cur, psi_r, psi_e = th[keep], c_cur[keep], psi_r[keep], psi_e[keep]
-            kin = kin.rows(keep)
-            walls, wmask, diam, pmax, base = (walls[keep], wmask[keep], diam[keep], pmax[keep],
-                                              base[keep])
-            status, reason, length, ended = status[keep], reason[keep], length[keep], ended[keep]
-            entering, entrance_count = entering[keep], entrance_count[keep]
-            inside = None if inside is None else inside[keep]
-            path = path.rows(keep)
-            ctrl.keep(keep)
-            if hintgen is not None:
-                hintgen.keep(keep)
-            segs = None
-            sensor.keep(keep)
-            B = int(keep.numel())
-            nan_n = nan_n[:B]
-            active = status == _RUN
-        joints = kin.points[:, jf]  # (B, n+1, 3)
-        # ---- plan: a new segment where the last one is done (tracking phase only)
-        need = active & ~entering & path.segment_done
-        if bool(need.any()):
-            segs = None  # the path changes
-            # only the episodes that replan scan and plan (the others would be masked)
-            idx = torch.nonzero(need).squeeze(1)
-            sub = path.rows(idx)
-            rot = kin.rotation[idx]
-            scan = sensor.scan(kin.ee[idx], rot, walls[idx], wmask[idx], rows=idx)
-            head = sensor.heading(scan, rot, preferred=sub.current_dir, needed=needed)
-            every = torch.ones_like(idx, dtype=torch.bool)
-            sub, fail_s = append_segment(sub, pcfg, head, scan, diam[idx], every)
-            path = path.put_rows(idx, sub)
-            fail = torch.zeros_like(need).index_put((idx,), fail_s)
-            # no way on seen from inside the space: a dead end (the first scan's failure,
-            # at the mouth, is 'no_opening')
-            status = torch.where(fail, torch.full_like(status, _BLOCKED), status)
-            reason = torch.where(fail, torch.full_like(reason, REASONS.index("dead_end")), reason)
-            active = status == _RUN
-        # ---- advance p_d
-        go = active & ~entering
-        path = advance(path, pcfg, go)
-        target = path.target
-        if segs is None:  # the window's segments change only when the path does
-            win0 = window(path, n_win)
-            segs = Segments.of(win0)  # shared by every projection until then
-        win = win0.follow(path)
-        far = active & (torch.linalg.vector_norm(target - base, dim=-1) > reach * (1 - 1e-9))
-        # ---- hint
-        tips = project(segs, joints[:, 1:])
-        inside = inside_from_arc(tips.arc, inside, cfg.hysteresis)
-        theta_h = nan_n
-        dth_h = None
-        if hintgen is not None:
-            ctx = HintContext(
-                theta=th,
-                joints=joints,
-                target=target,
-                path=win,
-                inside=inside,
-                link_lengths=a_len,
-                axis_sign=sign,
-                psi_max=pmax,
-                tips=tips,
-                segs=segs,
-            )
-            theta_h = hintgen(ctx)
-            dth_h = theta_h - th
-        # ---- controller
-        dp = (target - kin.ee)[:, :m]
-        J = kin.jacobian[:, :m]
-        out = ctrl.step(
-            StepInput(
-                theta=th,
-                jacobian=J,
-                dp=dp,
-                dtheta_h=dth_h,
-                points=kin.points,
-                active=active & ~far,
-                max_step=cfg.max_joint_step,
-            )
-        )
-        # ---- guard
-        finite = torch.isfinite(out.dtheta).all(-1) & ~out.diverged
-        dth = out.dtheta.masked_fill(~(active & finite)[:, None], 0.0)
-        cand = th + dth
-        kin_c = arm.kinematics(cand)
-        jc = kin_c.points[:, jf]
-        pts = jc[:, :-1, None] + samples[None, None, :, None] * (jc[:, 1:] - jc[:, :-1])[:, :, None]
-        pr = project(segs, pts.reshape(B, -1, 3))  # 9 points per link, the tip last
-        tip_arc = pr.arc.reshape(B, n, -1)[..., -1]
-        ins_c = inside_from_arc(tip_arc, inside, cfg.hysteresis)
-        big = dth.abs().amax(-1) > cfg.max_joint_step
-        if cfg.guard:
-            err = torch.linalg.vector_norm(target - kin_c.ee, dim=-1)
-            track_bad = err > cfg.tracking_tol
-            out_lim = ((cand < lo) | (cand > hi)).any(-1)
-        else:
-            big = out_lim = track_bad = torch.zeros_like(big)
-        if bool((big | track_bad).any()):
-            # a step too big, or a target missed, because the task alone needs more than
-            # one step allows: the end of the reach (near a singular configuration), told
-            # apart from a controller's own large step
-            task_only = (damped_pinv(J) @ dp[..., None])[..., 0]
-            far = far | ((big | track_bad) & (task_only.abs().amax(-1) > cfg.max_joint_step))
-        cone_bad = torch.zeros_like(big)
-        if ctrl.guarded and cfg.guard:
-            # every part of a link past the mouth (arc > 0) must be in the corridor: inside
-            # the space, or it is beside the tube, where only its walls' backs are
-            dist = pr.dist.masked_fill(pr.arc <= 0, 0.0).reshape(B, n, -1).amax(-1)
-            lim = cfg.cone_margin * diam[:, None] / 2
-            cone_bad = (dist > lim).any(-1)
-            # and a link that crosses the mouth (arc 0) must cross it through the opening:
-            # the walls start there, d_r / 2 to each side of the path's start
-            arc = pr.arc.reshape(B, n, -1)
-            side = pr.side.reshape(B, n, -1)
-            a0, a1 = arc[..., :-1], arc[..., 1:]
-            crosses = (a0 <= 0) != (a1 <= 0)
-            f = (-a0 / torch.where(crosses, a1 - a0, torch.ones_like(a0))).clamp(0, 1)
-            lateral = side[..., :-1] + f * (side[..., 1:] - side[..., :-1])
-            cone_bad = cone_bad | (crosses & (lateral.abs() > lim[..., None])).flatten(1).any(-1)
-        # the reason of a block: the last of these that holds (reach outranks the rest)
-        conds = torch.stack([cone_bad, track_bad, out_lim, big, far])  # (5, B)
-        why = why_codes[(conds * why_rank).amax(0)]
-        run_ok = active & finite
-        blocked = run_ok & (why > 0)
-        diverged = active & ~finite
-        ok = run_ok & (why == 0)
-        status = status.masked_fill(blocked, _BLOCKED).masked_fill(diverged, _DIVERGED)
-        reason = torch.where(blocked, why, reason)
-        # ---- apply, then the evaluation's collision check of the motion
-        c_b = clearance(kin_c.points, walls, wmask, planar=planar)
-        swept = swept_clearance(arm.fk, th, cand, c_cur, c_b, radius, walls, wmask,
-                                planar=planar)
-        hit = ok & (swept.lower <= 0)  # certified: a link touched a wall during the motion
-        clr = torch.where(ok, swept.sampled, c_cur).masked_fill(hit, 0.0)
-        status = status.masked_fill(hit, _COLLIDED)
-        if bool(ok.all()):  # every episode takes its step (the common case)
-            th, kin, c_cur = cand, kin_c, c_b
-        else:
-            th = torch.where(ok[:, None], cand, th)
-            kin = _select_kin(ok, kin_c, kin)
-            c_cur = torch.where(ok, c_b, c_cur)
-        length = length + ok
-        # psi_j / psi_j,max of the links inside (the paper's cone angle, eq. 3), new pose
-        seg_dir = win.dirs.gather(1, pr.seg.reshape(B, n, -1)[..., -1:].expand(B, n, 3))
-        v = jc[:, 1:] - jc[:, :-1]
-        cosang = (v * seg_dir).sum(-1) / torch.linalg.vector_norm(v, dim=-1).clamp_min(1e-12)
-        psi_new = torch.where(ins_c, torch.arccos(cosang.clamp(-1, 1)) / pmax, math.nan)
-        psi_r = torch.where(ok[:, None], psi_new, psi_r)
-        # ---- entrance / depth bookkeeping
-        if bool(entering.any()):
-            entrance_count = entrance_count + entering.long()
-            settled = (dth_h.abs().amax(-1) < cfg.entrance_tol) if dth_h is not None else entering
-            entering = entering & ~(settled | (entrance_count >= cfg.entrance_steps))
-        if math.isfinite(pcfg.depth):
-            reached = (status == _RUN) & (path.travelled >= pcfg.depth - 1e-12)
-            status = status.masked_fill(reached, _REACHED)
-        tracking = active & ~entering & ok
-        record(theta_h, out.iters.masked_fill(~active, 0), tracking, clr, psi_r, target)
-        # the record index at which each episode ended (its later rows repeat this one)
-        ended = torch.where((ended < 0) & (status != _RUN), _step + 1, ended)
-        if on_step is not None:
-            on_step(_step)
-    status = torch.where(status == _RUN, torch.full_like(status, _MAXSTEPS), status)
-    final.store(rows, status, reason, length, path, psi_e,
-                torch.where(ended < 0, len(rec_rows) - 1, ended))
-    B = final.batch
-    # every row recorded at step t goes to its episode's slot t; after the step an episode
-    # ended at, its slots repeat that step's row (whether or not its row was cut out)
-    T1 = len(rec_rows)
-    where_b = torch.cat(rec_rows).cpu().numpy()
-    where_t = np.repeat(np.arange(T1), [len(r) for r in rec_rows])
-    last = final.ended  # every episode was recorded up to its end
-    src = np.minimum(np.arange(T1)[None, :], last[:, None])
-    ar = np.arange(B)[:, None]
-
-    def stack(key: str) -> np.ndarray:
-        vals = torch.cat(rec[key]).detach().cpu().numpy()
-        out = np.empty((B, T1) + vals.shape[1:], dtype=vals.dtype)
-        out[where_b, where_t] = vals
-        return out[ar, src]
-
+    fx = _setup(arm, cfg, ctrl, planar, dtype, dev)
+    robot, world = _start(fx, th, sb, ctrl, hintgen, sensor, kin, c0)
+    rec, outcomes = _run(fx, robot, world, sensor, on_step)
+    arrays = rec.stack(outcomes.batch, outcomes.ended)
     return Rollout(
-        arm=arm,
-        spaces=sb.spaces,
-        config=cfg,
-        theta=stack("theta"),
-        joints=stack("joints"),
-        target=stack("target"),
-        hint=stack("hint"),
-        iters=stack("iters"),
-        tracking=stack("tracking"),
-        clearance=stack("clearance"),
-        psi_ratio=stack("psi"),
-        status=[STATUS[int(s)] for s in final.status],
-        reason=[REASONS[int(r)] for r in final.reason],
-        length=final.length,
-        path_vertices=final.vertices,
-        path_count=final.count,
-        psi_e=final.psi_e,
-        travelled=final.travelled,
-        hint_used=hintgen is not None,
-        wall_s=time.perf_counter() - t_start,
-        ended=final.ended,
+        arm=arm, spaces=sb.spaces, config=cfg,
+        theta=arrays["theta"], joints=arrays["joints"], target=arrays["target"],
+        hint=arrays["hint"], iters=arrays["iters"], tracking=arrays["tracking"],
+        clearance=arrays["clearance"], psi_ratio=arrays["psi"],
+        status=[STATUS[int(s)] for s in outcomes.status],
+        reason=[REASONS[int(r)] for r in outcomes.reason],
+        length=outcomes.length, path_vertices=outcomes.vertices, path_count=outcomes.count,
+        psi_e=outcomes.psi_e, travelled=outcomes.travelled, ended=outcomes.ended,
+        hint_used=hintgen is not None, wall_s=time.perf_counter() - t_start,
     )
 
 
-class _Final:
-    """Per-episode results of a rollout, filled as rows finish (global episode order)."""
-
-    def __init__(self, batch: int, max_segments: int, dtype: np.dtype) -> None:
-        self.batch = batch
-        self.status = np.zeros(batch, dtype=np.int64)
-        self.reason = np.zeros(batch, dtype=np.int64)
-        self.length = np.zeros(batch, dtype=np.int64)
-        self.vertices = np.zeros((batch, max_segments + 1, 3), dtype=dtype)
-        self.count = np.zeros(batch, dtype=np.int64)
-        self.psi_e = np.zeros(batch, dtype=dtype)
-        self.travelled = np.zeros(batch, dtype=dtype)
-        self.ended = np.zeros(batch, dtype=np.int64)
-
-    def store(self, rows, status, reason, length, path, psi_e, ended) -> None:
-        if rows.numel() == 0:
-            return
-        r = rows.cpu().numpy()
-        self.status[r] = status.cpu().numpy()
-        self.reason[r] = reason.cpu().numpy()
-        self.length[r] = length.cpu().numpy()
-        self.vertices[r] = _path_points(path)
-        self.count[r] = path.count.cpu().numpy()
-        self.psi_e[r] = psi_e.cpu().numpy()
-        self.travelled[r] = path.travelled.cpu().numpy()
-        self.ended[r] = ended.cpu().numpy()
-
-
-def _path_points(path) -> np.ndarray:
-    ar = torch.arange(path.batch)
-    S = path.lengths.shape[1]
-    v = path.vertices.clone()
-    k = path.count.clamp(max=S)
-    last = (k - 1).clamp_min(0)
-    end = path.vertices[ar, last] + path.lengths[ar, last, None] * path.dirs[ar, last]
-    v[ar, k] = end
-    return v.cpu().numpy()
-
-
-def _select_kin(mask: torch.Tensor, a, b):
-    return Kinematics(
-        points=torch.where(mask[:, None, None], a.points, b.points),
-        jacobian=torch.where(mask[:, None, None], a.jacobian, b.jacobian),
-        rotation=torch.where(mask[:, None, None], a.rotation, b.rotation),
-    )
+def _seeds(seeds: Any, batch: int, default: int) -> int | list[int]:
+    """Per-episode seeds as a list, or the run's one seed."""
+    if seeds is None:
+        return default
+    out = [int(x) for x in np.asarray(seeds).reshape(-1)]
+    if len(out) != batch:
+        raise ConfigError(f"got {len(out)} seeds for a batch of {batch}")
+    return out

@@ -1,19 +1,19 @@
-"""One episode's result: arrays, status, metrics, and the ``.npz`` file format."""
+"""One episode's result: arrays, status, metrics, and the ``.npz`` file format.
+
+An :class:`Episode` is made by :meth:`hintik.rollout.Rollout.episode`.
+"""
 
 from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from hintik.errors import OutputError
-from hintik.metrics import EpisodeMetrics, episode_metrics
-
-if TYPE_CHECKING:
-    from hintik.loop import Rollout
+from hintik.metrics import EpisodeMetrics
 
 __all__ = ["Episode"]
 
@@ -55,49 +55,6 @@ class Episode:
     psi_e: float
     frame_names: list[str]
     ms_per_step: float = float("nan")
-
-    @classmethod
-    def from_rollout(cls, r: Rollout, b: int) -> Episode:
-        T = int(r.length[b])
-        sl = slice(0, T + 1)
-        joints = r.joints[b, sl]
-        ee = joints[:, -1]
-        space = r.spaces[b]
-        if space.centerline is not None:
-            depth = float(np.max(space.depth_along(ee)) - space.depth_along(ee[:1])[0])
-        else:
-            depth = float(r.travelled[b])
-        psi = r.psi_ratio[b, sl]
-        met = episode_metrics(
-            theta=r.theta[b, sl],
-            ee=ee,
-            target=r.target[b, sl],
-            clearance_min=float(r.clearance[b, sl].min()),
-            tracking_mask=r.tracking[b, sl],
-            depth=depth,
-            psi_ratio=psi,
-            touched=r.status[b] == "collided",
-        )
-        steps_total = max(1, r.theta.shape[1] - 1)
-        return cls(
-            theta=r.theta[b, sl],
-            joints=joints,
-            target=r.target[b, sl],
-            hint=r.hint[b, sl],
-            iters=r.iters[b, sl],
-            clearance=r.clearance[b, sl],
-            path=r.path_vertices[b, : int(r.path_count[b]) + 1],
-            status=r.status[b],
-            reason=r.reason[b],
-            metrics=met,
-            robot=r.arm.name,
-            space=space.name,
-            controller=r.config.controller,
-            hint_name=r.config.hint if r.hint_used else "none",
-            psi_e=float(r.psi_e[b]),
-            frame_names=list(r.arm.frame_names),
-            ms_per_step=1e3 * r.wall_s / steps_total,
-        )
 
     def summary(self) -> dict[str, Any]:
         """The run's metrics as a JSON-able dict (lengths in m, angles in deg)."""

@@ -1,0 +1,67 @@
+"""Settings of an episode (or a batch of them): :class:`RunConfig`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from hintik.errors import ConfigError
+from hintik.planner import PlannerConfig
+from hintik.sensor import SensorConfig
+
+__all__ = ["RunConfig"]
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Settings of an episode (or a batch of them).
+
+    Attributes:
+        controller: registry name (``hintik.controllers.CONTROLLERS``).
+        controller_options: keyword options of the controller.
+        hint: hint generator name (``hintik.hints.HINTS``); used by hint controllers.
+        hint_options: keyword options of the hint generator.
+        sensor, planner: their settings.
+        max_steps: control steps at most (entrance included).
+        entrance: reconfigure toward the hint, holding the end-effector, before going in.
+        entrance_tol: [rad] the entrance ends when max |theta_h - theta| is below this.
+        entrance_steps: the entrance ends after this many steps at most.
+        max_joint_step: [rad] the guard's limit on one joint step.
+        tracking_tol: [m] the guard's limit on |p_d - p| after a step.
+        cone_margin: fraction of d_r / 2 an inside link may stray from the path (guard).
+        hysteresis: [m] of the inside/outside decision (r of the paper).
+        guard: apply the guard (``tracking``, ``joint_step``, ``joint_limit``, ``cone``);
+            ``False`` runs a controller as it is, ended only by reach, divergence,
+            collision or the step limit: how the paper's variants are measured.
+        seed: seed of the controller's initial weights and the sensor noise.
+    """
+
+    controller: str = "hint-nn"
+    controller_options: dict[str, Any] = field(default_factory=dict)
+    hint: str = "path"
+    hint_options: dict[str, Any] = field(default_factory=dict)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    max_steps: int = 2000
+    entrance: bool = True
+    entrance_tol: float = 1e-3
+    entrance_steps: int = 400
+    max_joint_step: float = math.radians(2.0)
+    tracking_tol: float = 1e-3
+    cone_margin: float = 0.9
+    hysteresis: float = 0.01
+    guard: bool = True
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not (
+            0 <= self.seed < 2**63
+        ):
+            raise ConfigError(f"seed must be an integer in [0, 2**63), got {self.seed!r}")
+        if self.max_steps < 1:
+            raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
+        for name in ("max_joint_step", "tracking_tol", "cone_margin"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"{name} must be a finite positive number, got {v!r}")

@@ -1,0 +1,249 @@
+"""The guard: limits a candidate joint step must respect, composed per episode.
+
+The paper has no guard; hintik adds one so that an episode stops ``blocked`` (with a
+reason) rather than follow a step that would break the method's own assumptions. It
+decides from the arm's own model, the plan and d_r only, never from the walls (the
+robot side of Fig. 3). Each limit answers, per episode, whether a candidate step
+violates it; :class:`Guard` composes them in priority order: the reason of a blocked
+episode is that of the first limit in the list it violates.
+
+* :class:`Reach` (``reach``): p_d is farther from the first joint than the arm reaches,
+  or the step is too big or misses p_d because the task alone (the damped
+  pseudoinverse step toward p_d) needs more than one joint step allows: the end of the
+  reach, near a singular configuration, told apart from a controller's own large step;
+* :class:`JointStep` (``joint_step``): a joint would move more than ``max_step``;
+* :class:`JointLimits` (``joint_limit``): a joint would leave its limits;
+* :class:`Tracking` (``tracking``): the step would leave the end-effector more than
+  ``tol`` from p_d;
+* :class:`Cone` (``cone``): eq. (3) generalised. A link of length a_j pivoting on the
+  path at psi_j,max reaches ``d_r / 2`` from it, so every point of a link past the mouth
+  (arc > 0) must stay within ``margin * d_r / 2`` of the planned path;
+* :class:`Opening` (``cone`` too: the mouth is the base of the first cone): a link that
+  crosses the mouth (the path's start) must cross it within ``margin * d_r / 2`` of the
+  start, through the opening, not beside the tube where only the walls' backs are.
+
+The planner's own stops (``no_opening`` at the mouth, ``dead_end`` inside: no way on in
+the scan) are not limits of a step; the loop's planning stage sets them.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import ClassVar
+
+import torch
+
+from hintik.controllers.base import damped_pinv
+from hintik.planner import Projection
+from hintik.status import reason_code
+
+__all__ = ["Candidate", "Limit", "Reach", "JointStep", "JointLimits", "Tracking", "Cone",
+           "Opening", "Guard"]
+
+
+@dataclass
+class Candidate:
+    """A candidate joint step, and what the robot side knows of where it leads.
+
+    Attributes:
+        dtheta: ``(B, n)`` [rad] the step (zero on rows that do not move).
+        theta: ``(B, n)`` [rad] theta + dtheta.
+        ee: ``(B, 3)`` [m] the end-effector after the step (the arm's own model).
+        target: ``(B, 3)`` [m] p_d.
+        jacobian: ``(B, m, n)`` task rows of the Jacobian before the step.
+        dp: ``(B, m)`` [m] p_d - p before the step.
+        out_of_reach: ``(B,)`` bool, p_d is beyond the arm's reach.
+        links: projection on the planned path of ``K`` points along every link after the
+            step, ``(B, n * K)`` fields, link by link, each link's tip last; or ``None``
+            where no limit needs it.
+        diameter: ``(B,)`` [m] d_r, the space's diameter as the robot knows it.
+    """
+
+    dtheta: torch.Tensor
+    theta: torch.Tensor
+    ee: torch.Tensor
+    target: torch.Tensor
+    jacobian: torch.Tensor
+    dp: torch.Tensor
+    out_of_reach: torch.Tensor
+    links: Projection | None = None
+    diameter: torch.Tensor | None = None
+
+    @cached_property
+    def largest_step(self) -> torch.Tensor:
+        """``(B,)`` [rad] max_j |dtheta_j|."""
+        return self.dtheta.abs().amax(-1)
+
+    @cached_property
+    def tracking_error(self) -> torch.Tensor:
+        """``(B,)`` [m] |p_d - p| after the step."""
+        return torch.linalg.vector_norm(self.target - self.ee, dim=-1)
+
+    def link_fields(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``arc``, ``side`` and ``dist`` of the link points, each ``(B, n, K)``."""
+        if self.links is None:
+            raise ValueError("this candidate carries no projection of its links")
+        B, n = self.theta.shape
+        pr = self.links
+        return pr.arc.reshape(B, n, -1), pr.side.reshape(B, n, -1), pr.dist.reshape(B, n, -1)
+
+
+class Limit(ABC):
+    """A condition on a candidate step; ``reason`` names it when it stops an episode."""
+
+    reason: ClassVar[str]
+
+    @abstractmethod
+    def violated(self, c: Candidate) -> torch.Tensor:
+        """``(B,)`` bool: True where the candidate step breaks this limit."""
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in vars(self).items())
+        return f"{type(self).__name__}({args})"
+
+
+class JointStep(Limit):
+    """No joint moves more than ``max_step`` [rad] in one step."""
+
+    reason = "joint_step"
+
+    def __init__(self, max_step: float) -> None:
+        self.max_step = max_step
+
+    def violated(self, c: Candidate) -> torch.Tensor:
+        return c.largest_step > self.max_step
+
+
+class Tracking(Limit):
+    """The end-effector ends the step within ``tol`` [m] of p_d."""
+
+    reason = "tracking"
+
+    def __init__(self, tol: float) -> None:
+        self.tol = tol
+
+    def violated(self, c: Candidate) -> torch.Tensor:
+        return c.tracking_error > self.tol
+
+
+class JointLimits(Limit):
+    """Every joint stays within its limits ``lower``, ``upper`` (``(n,)`` [rad])."""
+
+    reason = "joint_limit"
+
+    def __init__(self, lower: torch.Tensor, upper: torch.Tensor) -> None:
+        self.lower, self.upper = lower, upper
+
+    def violated(self, c: Candidate) -> torch.Tensor:
+        return ((c.theta < self.lower) | (c.theta > self.upper)).any(-1)
+
+
+class Reach(Limit):
+    """p_d within reach, and not past what one step of the task alone can follow.
+
+    Args:
+        max_step: [rad] the joint step limit; with ``tol`` [m], the tracking limit. Where
+            the candidate breaks either and the damped pseudoinverse step toward p_d alone
+            is larger than ``max_step``, the arm is at the end of its reach. ``None`` for
+            both: only ``out_of_reach`` counts (an unguarded run).
+    """
+
+    reason = "reach"
+
+    def __init__(self, max_step: float | None = None, tol: float | None = None) -> None:
+        self.max_step, self.tol = max_step, tol
+
+    def violated(self, c: Candidate) -> torch.Tensor:
+        if self.max_step is None or self.tol is None:
+            return c.out_of_reach
+        hard = (c.largest_step > self.max_step) | (c.tracking_error > self.tol)
+        if not bool(hard.any()):
+            return c.out_of_reach
+        task_only = (damped_pinv(c.jacobian) @ c.dp[..., None])[..., 0]
+        return c.out_of_reach | (hard & (task_only.abs().amax(-1) > self.max_step))
+
+
+class Cone(Limit):
+    """Every point of a link past the mouth within ``margin * d_r / 2`` of the path."""
+
+    reason = "cone"
+
+    def __init__(self, margin: float) -> None:
+        self.margin = margin
+
+    def violated(self, c: Candidate) -> torch.Tensor:
+        arc, _, dist = c.link_fields()
+        assert c.diameter is not None
+        lim = self.margin * c.diameter[:, None] / 2
+        return (dist.masked_fill(arc <= 0, 0.0).amax(-1) > lim).any(-1)
+
+
+class Opening(Limit):
+    """A link crossing the mouth crosses it within ``margin * d_r / 2`` of the path's start.
+
+    Reported as ``cone``: the opening is the base of the first link's cone.
+    """
+
+    reason = "cone"
+
+    def __init__(self, margin: float) -> None:
+        self.margin = margin
+
+    def violated(self, c: Candidate) -> torch.Tensor:
+        arc, side, _ = c.link_fields()
+        assert c.diameter is not None
+        lim = self.margin * c.diameter[:, None] / 2
+        a0, a1 = arc[..., :-1], arc[..., 1:]
+        crosses = (a0 <= 0) != (a1 <= 0)
+        f = (-a0 / torch.where(crosses, a1 - a0, torch.ones_like(a0))).clamp(0, 1)
+        lateral = side[..., :-1] + f * (side[..., 1:] - side[..., :-1])
+        return (crosses & (lateral.abs() > lim[..., None])).flatten(1).any(-1)
+
+
+class Guard:
+    """Limits in priority order; :meth:`check` gives each episode the first one it breaks.
+
+    Args:
+        limits: the limits, the one whose reason wins first.
+    """
+
+    def __init__(self, limits: Sequence[Limit]) -> None:
+        self.limits = tuple(limits)
+        self._codes: torch.Tensor | None = None
+
+    def __repr__(self) -> str:
+        return f"Guard({list(self.limits)!r})"
+
+    def check(self, c: Candidate) -> torch.Tensor:
+        """``(B,)`` long: the code (:data:`hintik.status.REASONS`) of the first limit each
+        episode's candidate breaks, 0 where it breaks none."""
+        dev = c.dtheta.device
+        if self._codes is None or self._codes.device != dev:
+            self._codes = torch.tensor([0] + [reason_code(lim.reason) for lim in self.limits],
+                                       device=dev)
+        if not self.limits:
+            return torch.zeros(c.dtheta.shape[0], dtype=torch.long, device=dev)
+        L = len(self.limits)
+        bad = torch.stack([lim.violated(c) for lim in self.limits])  # (L, B)
+        rank = torch.arange(L, 0, -1, device=dev)[:, None]  # the first limit ranks highest
+        first = (bad * rank).amax(0)  # 0: none broken; else L + 1 - index of the first
+        return self._codes[torch.where(first > 0, L + 1 - first, 0)]
+
+    @classmethod
+    def standard(cls, *, max_step: float, tol: float, lower: torch.Tensor,
+                 upper: torch.Tensor, cone_margin: float | None) -> Guard:
+        """hintik's guard: reach, joint step, joint limits, tracking, then (for hint
+        controllers, ``cone_margin`` given) the cone and the opening."""
+        limits: list[Limit] = [Reach(max_step, tol), JointStep(max_step),
+                               JointLimits(lower, upper), Tracking(tol)]
+        if cone_margin is not None:
+            limits += [Cone(cone_margin), Opening(cone_margin)]
+        return cls(limits)
+
+    @classmethod
+    def unguarded(cls) -> Guard:
+        """Only the arm's reach: how the paper's variants run (``RunConfig(guard=False)``)."""
+        return cls([Reach()])
