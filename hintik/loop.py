@@ -689,8 +689,8 @@ def _simulate(
     )
 
 
-def _seeds(seeds: Any, batch: int, default: int) -> int | list[int]:
-    """Per-episode seeds as a list, or the run's one seed."""
+def _seeds(seeds: Any, batch: int, default: int) -> Any:
+    """Per-episode seeds as a list of ints, or the run's one seed (an int)."""
     if seeds is None:
         return default
     out = [int(x) for x in np.asarray(seeds).reshape(-1)]
