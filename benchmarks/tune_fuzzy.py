@@ -30,8 +30,7 @@ import torch
 
 from hintik.arm import Arm
 from hintik.fuzzy import HintFuzzySystem, paper_defaults
-from hintik.fuzzy_hints import fuzzy_inputs
-from hintik.hints import HintContext, PathHint, wrap
+from hintik.hints import HintContext, PathHint, fuzzy_inputs, wrap
 from hintik.loop import RunConfig, simulate
 from hintik.scenarios import START_POSES, suite
 from hintik.space import Space

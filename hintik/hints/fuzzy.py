@@ -30,7 +30,7 @@ import torch
 
 from hintik.errors import ConfigError
 from hintik.fuzzy import HintFuzzySystem, paper_defaults
-from hintik.hints import HintContext, HintGenerator, register_hint
+from hintik.hints.base import HintContext, HintGenerator, register_hint
 
 __all__ = ["FuzzyHintGenerator", "FuzzyPaper", "FuzzyTuned", "fuzzy_inputs", "tuned_path"]
 

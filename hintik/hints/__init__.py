@@ -1,0 +1,45 @@
+"""Hint generators: theta_h, an approximate collision-free configuration (section 3.1).
+
+* ``path`` (the default, :mod:`hintik.hints.path`): follow-the-leader on the planned
+  path.
+* ``fuzzy-paper`` / ``fuzzy-tuned`` (:mod:`hintik.hints.fuzzy`): the Sugeno models of
+  section 4.1 (see :mod:`hintik.fuzzy`), with the paper's parameters or parameters
+  fitted by gradient.
+
+:mod:`hintik.hints.base` holds what every generator sees (:class:`HintContext`), their
+base class, the registry (:data:`HINTS`, :func:`register_hint`, :func:`make_hint`) and
+the conversion of link angles to a joint-space hint. Importing this package registers
+the built-in generators.
+"""
+
+from hintik.hints.base import (
+    HINTS,
+    HintContext,
+    HintGenerator,
+    link_angles,
+    make_hint,
+    register_hint,
+    to_joint_hint,
+    wrap,
+)
+from hintik.hints.fuzzy import FuzzyHintGenerator, FuzzyPaper, FuzzyTuned, fuzzy_inputs, tuned_path
+from hintik.hints.path import PathHint, inside_from_arc, place_behind
+
+__all__ = [
+    "HintContext",
+    "HintGenerator",
+    "HINTS",
+    "register_hint",
+    "make_hint",
+    "inside_from_arc",
+    "place_behind",
+    "link_angles",
+    "to_joint_hint",
+    "PathHint",
+    "wrap",
+    "FuzzyHintGenerator",
+    "FuzzyPaper",
+    "FuzzyTuned",
+    "fuzzy_inputs",
+    "tuned_path",
+]
