@@ -33,9 +33,10 @@ import numpy as np
 import torch
 
 from hintik.arm import Arm, Kinematics
-from hintik.controllers.base import Controller, StepInput, damped_pinv, make_controller
+from hintik.controllers.base import Controller, StepInput, make_controller
 from hintik.errors import ConfigError, PoseError
 from hintik.hints import HintContext, HintGenerator, inside_from_arc, make_hint
+from hintik.linalg import damped_pinv
 from hintik.metrics import clearance, swept_clearance
 from hintik.planner import (
     PlannerConfig,

@@ -44,6 +44,7 @@ import torch
 from torch import Tensor, nn
 
 from hintik.errors import ConfigError
+from hintik.linalg import damped_pinv_svd
 
 __all__ = [
     "Variant",
@@ -53,7 +54,6 @@ __all__ = [
     "Layers",
     "WeightStep",
     "HintNetwork",
-    "damped_pinv",
 ]
 
 Variant = Literal["hint", "paper"]
@@ -246,8 +246,9 @@ class NetworkStep(NamedTuple):
         diverged: (B,) bool, non-finite inputs, or the output became non-finite or larger
             than ``max_step``; the episode's weights are restored to their values at the
             start of the call.
-        null_projector: (B, n, n) ``P = I - J^+ J`` of this step (see :func:`damped_pinv`),
-            for callers that split ``dtheta`` into task and null-space parts.
+        null_projector: (B, n, n) ``P = I - J^+ J`` of this step (see
+            :func:`~hintik.linalg.damped_pinv_svd`), for callers that split ``dtheta``
+            into task and null-space parts.
     """
 
     dtheta: Tensor
@@ -292,44 +293,6 @@ def _bvec(A: Tensor, x: Tensor) -> Tensor:
 def _bvecT(x: Tensor, A: Tensor) -> Tensor:
     """Batched row-vector-matrix product ``x^T A``: x (B, p), A (B, p, q) -> (B, q)."""
     return torch.bmm(x[:, None, :], A)[:, 0, :]
-
-
-def _bmm(A: Tensor, C: Tensor) -> Tensor:
-    """Batched matrix product ``A C``: A (B, p, q), C (B, q, r) -> (B, p, r)."""
-    return torch.bmm(A, C)
-
-
-def damped_pinv(J: Tensor, damping: float, singular_threshold: float) -> tuple[Tensor, Tensor]:
-    """Damped pseudoinverse and null-space projector of a batch of Jacobians.
-
-    ``J# = J^T (J J^T + lambda^2 I)^-1`` (the pseudoinverse of eq. 7, damped near
-    singularities), computed by SVD ``J = S_U diag(s) Vh``:
-    ``J# = Vh^T diag(s / (s^2 + lambda^2)) S_U^T`` with the per-episode
-    ``lambda^2 = damping^2 (1 - (s_min / singular_threshold)^2)`` if
-    ``s_min < singular_threshold``, else 0.
-
-    Args:
-        J: (B, m, n) Jacobian, m <= n [m/rad].
-        damping: ``lambda_max`` [m/rad].
-        singular_threshold: ``eps`` [m/rad], > 0 (``inf``: constant damping).
-
-    Returns:
-        ``(J#, P)``: (B, n, m) [rad/m] and (B, n, n) ``P = I - Vh^T Vh``, the orthogonal
-        projector onto the null space of a full-row-rank ``J`` (eq. 7's ``I - J^+ J``;
-        at a singularity the lost direction counts as task space). ``P J# = 0`` and
-        ``P (I - J# J) = P``, so ``P dtheta* = P dtheta_h`` for every damping.
-    """
-    Su, s, Vh = torch.linalg.svd(J, full_matrices=False)
-    s_min = s[..., -1]
-    ratio = (s_min / singular_threshold).clamp(max=1.0)
-    lam2 = torch.rsub(ratio.square(), 1.0) * damping**2  # (B,)
-    den = s.square() + lam2[:, None]
-    # den > 0 unless s = 0 undamped, where s / den is 0 / tiny = 0
-    inv = s / den.clamp_min(torch.finfo(den.dtype).tiny)
-    J_pinv = _bmm(Vh.mT, inv[:, :, None] * Su.mT)
-    eye = torch.eye(J.shape[-1], dtype=J.dtype, device=J.device)
-    P = eye - _bmm(Vh.mT, Vh)
-    return J_pinv, P
 
 
 class HintNetwork(nn.Module):
@@ -564,7 +527,7 @@ class HintNetwork(nn.Module):
             dtheta_h = torch.where(bad[:, None], 0.0, dtheta_h)
             J = torch.where(bad[:, None, None], 0.0, J)
         cfg = self.config
-        J_pinv, P = damped_pinv(J, cfg.damping, cfg.singular_threshold)
+        J_pinv, P = damped_pinv_svd(J, cfg.damping, cfg.singular_threshold)
         target = _bvec(J_pinv, dp - _bvec(J, dtheta_h)) + dtheta_h  # eq. (7)
         target_error = _norm(dp - _bvec(J, target))
         c = self._unit

@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from hintik.errors import ConfigError
-from hintik.network import HintNetwork, NetworkConfig, damped_pinv
+from hintik.linalg import damped_pinv_svd
+from hintik.network import HintNetwork, NetworkConfig
 
 DT = torch.float64
 TH0 = torch.tensor([165.0, -153.0, -11.0], dtype=DT) * math.pi / 180  # section 5, 3-link
@@ -242,15 +243,15 @@ def test_few_iterations_after_warm_start_and_tracking():
     assert all(float(r.error.max()) <= 1e-4 for r in results)
 
 
-def test_damped_pinv_matches_pinv_when_regular_and_projects():
+def test_damped_pinv_svd_matches_pinv_when_regular_and_projects():
     dp, dth, J = regular_problem(6, seed=11)
-    Jp, P = damped_pinv(J, 0.05, 0.1)
+    Jp, P = damped_pinv_svd(J, 0.05, 0.1)
     torch.testing.assert_close(Jp, torch.linalg.pinv(J), atol=1e-12, rtol=0)
     torch.testing.assert_close(P @ P, P, atol=1e-12, rtol=0)
     torch.testing.assert_close(J @ P, torch.zeros_like(J), atol=1e-12, rtol=0)
     # At a singular configuration the damped inverse stays bounded: |J#| <= 1/(2 lambda).
     Js = planar_jacobian(torch.tensor([[0.4, 0.0, 0.0]], dtype=DT))
-    Jps, Ps = damped_pinv(Js, 0.05, 0.1)
+    Jps, Ps = damped_pinv_svd(Js, 0.05, 0.1)
     assert torch.isfinite(Jps).all()
     assert torch.linalg.matrix_norm(Jps, ord=2).max() <= 1 / (2 * 0.05) + 1e-9
     torch.testing.assert_close(Ps @ Jps, torch.zeros_like(Jps), atol=1e-12, rtol=0)

@@ -1,4 +1,11 @@
-"""Controllers, by registry name (see :data:`CONTROLLERS`)."""
+"""Controllers, by registry name (see :data:`CONTROLLERS`).
+
+:mod:`hintik.controllers.base` holds the interface and the registry; the built-ins are
+in :mod:`~hintik.controllers.classical` (``pinv``, ``dls``, ``nullspace``,
+``hint-pinv``), :mod:`~hintik.controllers.distance` (``distance``) and
+:mod:`~hintik.controllers.network` (``hint-nn``, ``hint-nn-paper``). Importing this
+package registers them.
+"""
 
 from hintik.controllers import classical as _classical  # noqa: F401  (registers)
 from hintik.controllers import distance as _distance  # noqa: F401  (registers)
@@ -8,10 +15,10 @@ from hintik.controllers.base import (
     Controller,
     StepInput,
     StepOutput,
-    damped_pinv,
     make_controller,
     register,
 )
+from hintik.linalg import damped_pinv
 
 __all__ = [
     "CONTROLLERS",

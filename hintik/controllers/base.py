@@ -25,7 +25,6 @@ __all__ = [
     "CONTROLLERS",
     "register",
     "make_controller",
-    "damped_pinv",
     "limit_redundancy",
 ]
 
@@ -150,19 +149,6 @@ class Controller(ABC):
         )
 
 
-def damped_pinv(J: torch.Tensor, damping: float | torch.Tensor = 0.0) -> torch.Tensor:
-    """J^T (J J^T + lambda^2 I)^-1, ``(B, m, n)`` -> ``(B, n, m)``; lambda = 0: J^+ (full rank)."""
-    m = J.shape[-2]
-    A = J @ J.transpose(-1, -2)
-    lam = torch.as_tensor(damping, dtype=J.dtype, device=J.device)
-    A = A + (lam**2) * torch.eye(m, dtype=J.dtype, device=J.device)
-    X, info = torch.linalg.solve_ex(A, J)
-    bad = info != 0
-    if bool(bad.any()):  # singular J J^T (a stretched arm): the SVD pseudoinverse there
-        X = torch.where(bad[:, None, None], torch.linalg.pinv(A) @ J, X)
-    return X.transpose(-1, -2)
-
-
 def limit_redundancy(task: torch.Tensor, extra: torch.Tensor, max_step: float) -> torch.Tensor:
     """``task + a * extra`` with the largest ``a`` in [0, 1] keeping ``|.|_inf <= max_step``.
 
@@ -181,9 +167,11 @@ def limit_redundancy(task: torch.Tensor, extra: torch.Tensor, max_step: float) -
 
 
 def make_controller(name: str, **options: Any) -> Controller:
-    """A registered controller by name, with its keyword options."""
-    import hintik.controllers  # noqa: F401  (registers the built-ins)
+    """A registered controller by name, with its keyword options.
 
+    The built-in controllers are registered when :mod:`hintik.controllers` is imported,
+    which importing this module (``hintik.controllers.base``) always does first.
+    """
     if name not in CONTROLLERS:
         raise UnknownNameError("controller", name, list(CONTROLLERS))
     cls = CONTROLLERS[name]

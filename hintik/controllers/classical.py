@@ -10,10 +10,10 @@ from hintik.controllers.base import (
     Controller,
     StepInput,
     StepOutput,
-    damped_pinv,
     limit_redundancy,
     register,
 )
+from hintik.linalg import damped_pinv
 
 __all__ = ["Pinv", "DLS", "Nullspace", "HintPinv"]
 

@@ -51,12 +51,12 @@ from hintik.controllers.base import (
     Controller,
     StepInput,
     StepOutput,
-    damped_pinv,
     limit_redundancy,
     register,
 )
 from hintik.errors import ConfigError
 from hintik.geometry import closest_points
+from hintik.linalg import damped_pinv
 
 if TYPE_CHECKING:
     from hintik.arm import Arm

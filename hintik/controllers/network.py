@@ -16,7 +16,8 @@ import torch
 
 from hintik.controllers.base import Controller, StepInput, StepOutput, limit_redundancy, register
 from hintik.errors import ConfigError
-from hintik.network import HintNetwork, NetworkConfig, Variant, damped_pinv
+from hintik.linalg import damped_pinv_svd
+from hintik.network import HintNetwork, NetworkConfig, Variant
 
 __all__ = ["HintNN", "HintNNPaper"]
 
@@ -71,7 +72,8 @@ class HintNN(Controller):
         # split into the task part and the null-space part; scale the latter to the limit
         P = out.null_projector
         if P is None:
-            _, P = damped_pinv(inp.jacobian, self.config.damping, self.config.singular_threshold)
+            cfg = self.config
+            _, P = damped_pinv_svd(inp.jacobian, cfg.damping, cfg.singular_threshold)
         null = (P @ dth[..., None])[..., 0]
         dth = limit_redundancy(dth - null, null, inp.max_step)
         return self._out(dth, out.iters, out.diverged)

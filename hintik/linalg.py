@@ -1,0 +1,72 @@
+"""The damped pseudoinverse of a batch of Jacobians, in its two forms.
+
+Both give ``J# = J^T (J J^T + lambda^2 I)^-1`` (eq. 7's pseudoinverse, damped near
+singularities); they differ in how ``lambda`` is chosen and how ``J#`` is computed, and
+each keeps its own arithmetic (results are compared bit for bit across versions):
+
+* :func:`damped_pinv` -- a *given* damping ``lambda`` (0: the plain ``J^+``), solved
+  from the normal equations ``(J J^T + lambda^2 I) X = J``; the closed-form controllers
+  (``pinv``, ``dls``, ``nullspace``, ``hint-pinv``, ``distance``) and the loop's
+  task-only step use it.
+* :func:`damped_pinv_svd` -- a damping that turns on only near a singularity
+  (``lambda^2 = lambda_max^2 (1 - (s_min/eps)^2)`` for ``s_min < eps``), computed by SVD,
+  which also gives the null-space projector ``P = I - J^+ J``; the hint-input network
+  (:mod:`hintik.network`) and the ``hint-nn`` controller use it.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+__all__ = ["damped_pinv", "damped_pinv_svd"]
+
+
+def damped_pinv(J: Tensor, damping: float | Tensor = 0.0) -> Tensor:
+    """J^T (J J^T + lambda^2 I)^-1, ``(B, m, n)`` -> ``(B, n, m)``; lambda = 0: J^+ (full rank).
+
+    Solved from the normal equations; where ``J J^T`` is singular (a stretched arm,
+    undamped) the SVD pseudoinverse of ``J J^T`` is used for that episode.
+    """
+    m = J.shape[-2]
+    A = J @ J.transpose(-1, -2)
+    lam = torch.as_tensor(damping, dtype=J.dtype, device=J.device)
+    A = A + (lam**2) * torch.eye(m, dtype=J.dtype, device=J.device)
+    X, info = torch.linalg.solve_ex(A, J)
+    bad = info != 0
+    if bool(bad.any()):  # singular J J^T (a stretched arm): the SVD pseudoinverse there
+        X = torch.where(bad[:, None, None], torch.linalg.pinv(A) @ J, X)
+    return X.transpose(-1, -2)
+
+
+def damped_pinv_svd(J: Tensor, damping: float, singular_threshold: float) -> tuple[Tensor, Tensor]:
+    """Damped pseudoinverse and null-space projector of a batch of Jacobians, by SVD.
+
+    ``J# = J^T (J J^T + lambda^2 I)^-1`` (the pseudoinverse of eq. 7, damped near
+    singularities), computed by SVD ``J = S_U diag(s) Vh``:
+    ``J# = Vh^T diag(s / (s^2 + lambda^2)) S_U^T`` with the per-episode
+    ``lambda^2 = damping^2 (1 - (s_min / singular_threshold)^2)`` if
+    ``s_min < singular_threshold``, else 0.
+
+    Args:
+        J: (B, m, n) Jacobian, m <= n [m/rad].
+        damping: ``lambda_max`` [m/rad].
+        singular_threshold: ``eps`` [m/rad], > 0 (``inf``: constant damping).
+
+    Returns:
+        ``(J#, P)``: (B, n, m) [rad/m] and (B, n, n) ``P = I - Vh^T Vh``, the orthogonal
+        projector onto the null space of a full-row-rank ``J`` (eq. 7's ``I - J^+ J``;
+        at a singularity the lost direction counts as task space). ``P J# = 0`` and
+        ``P (I - J# J) = P``, so ``P dtheta* = P dtheta_h`` for every damping.
+    """
+    Su, s, Vh = torch.linalg.svd(J, full_matrices=False)
+    s_min = s[..., -1]
+    ratio = (s_min / singular_threshold).clamp(max=1.0)
+    lam2 = torch.rsub(ratio.square(), 1.0) * damping**2  # (B,)
+    den = s.square() + lam2[:, None]
+    # den > 0 unless s = 0 undamped, where s / den is 0 / tiny = 0
+    inv = s / den.clamp_min(torch.finfo(den.dtype).tiny)
+    J_pinv = torch.bmm(Vh.mT, inv[:, :, None] * Su.mT)
+    eye = torch.eye(J.shape[-1], dtype=J.dtype, device=J.device)
+    P = eye - torch.bmm(Vh.mT, Vh)
+    return J_pinv, P
