@@ -3,13 +3,13 @@
 :mod:`hintik.controllers.base` holds the interface and the registry; the built-ins are
 in :mod:`~hintik.controllers.classical` (``pinv``, ``dls``, ``nullspace``,
 ``hint-pinv``), :mod:`~hintik.controllers.distance` (``distance``) and
-:mod:`~hintik.controllers.network` (``hint-nn``, ``hint-nn-paper``). Importing this
+:mod:`~hintik.controllers.hint_nn` (``hint-nn``, ``hint-nn-paper``). Importing this
 package registers them.
 """
 
 from hintik.controllers import classical as _classical  # noqa: F401  (registers)
 from hintik.controllers import distance as _distance  # noqa: F401  (registers)
-from hintik.controllers import network as _network  # noqa: F401  (registers)
+from hintik.controllers import hint_nn as _hint_nn  # noqa: F401  (registers)
 from hintik.controllers.base import (
     CONTROLLERS,
     Controller,
