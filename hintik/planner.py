@@ -159,11 +159,6 @@ class Path:
         return self._take(self.dirs, self.seg)
 
     @property
-    def current_phi(self) -> torch.Tensor:
-        """``(B,)`` [rad] phi_i of the segment being tracked."""
-        return self._take(self.phi, self.seg)
-
-    @property
     def segment_done(self) -> torch.Tensor:
         """``(B,)`` True where the end-effector reached the end of its segment."""
         return self.s >= self._take(self.lengths, self.seg) - 1e-12

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hintik.space import Space, bundled_spaces
+from hintik.space import bundled_spaces
 
 __all__ = ["START_POSES", "SUITE_ROBOTS", "PAPER_SCENARIOS", "Scenario", "suite"]
 
@@ -46,6 +46,3 @@ def suite(robots: tuple[str, ...] = SUITE_ROBOTS) -> list[Scenario]:
             out.append(Scenario(name, robot, name, tuple(START_POSES[robot])))
     return out
 
-
-def load_space(s: Scenario) -> Space:
-    return Space.load(s.space)
