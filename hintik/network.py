@@ -760,47 +760,64 @@ class HintNetwork(nn.Module):
         Returns:
             :class:`NetworkStep`; ``dtheta`` has the dtype and device of ``dp``.
         """
-        cfg = self.config
-        out_dtype, out_device = dp.dtype, dp.device
         prob = self._problem(dp, dtheta_h, J)
         running = self._active(active) & ~prob.bad
         started = running.clone()
         saved = (
             tuple(t.clone() for t in (self.U, self.V, self.W, self.dU, self.dV, self.dW))
-            if cfg.restore_diverged
+            if self.config.restore_diverged
             else None
         )
-        c = self._unit
-        max_iters = int(cfg.resolved("max_iters"))  # type: ignore[call-overload]
         iters = torch.zeros(self.batch, dtype=torch.int64, device=self.U.device)
         converged = torch.zeros_like(running)
         diverged = prob.bad.clone()
         Z3 = torch.zeros(self.batch, self.n, dtype=self.U.dtype, device=self.U.device)
         state = [Z3, iters, converged, diverged, running]
-        done = self._iterate(prob, state, 0, 1)  # the first test: most episodes stop here
-        if not done:
-            n_run = int(running.sum())
-            if self.batch >= 32 and 2 * n_run <= self.batch:
-                # few episodes still learn: iterate on those rows only, then put them back
-                idx = torch.nonzero(running).squeeze(1)
-                full = self._compact(idx)
-                sub = [t[idx] for t in state]
-                try:
-                    self._iterate(_Problem(*(f[idx] for f in prob)), sub, 1, max_iters + 1)
-                finally:
-                    self._expand(idx, full)
-                for t, u in zip(state, sub, strict=True):
-                    t[idx] = u
-            else:
-                self._iterate(prob, state, 1, max_iters + 1)
-        Z3, iters, converged, diverged, running = state
+        self._train(prob, state)
         # Diverged episodes get their weights back; their step is zero.
-        restore = diverged & started
+        self._restore(saved, state[3] & started)
+        return self._result(prob, state, started, dp)
+
+    def _train(self, prob: _Problem, state: list[Tensor]) -> None:
+        """Every online iteration of one call (:meth:`_iterate`), ``state`` updated in place.
+
+        After the first test (where most episodes stop), when few episodes are left
+        running in a large batch, the iterations run on those rows only.
+        """
+        max_iters = int(self.config.resolved("max_iters"))  # type: ignore[call-overload]
+        if self._iterate(prob, state, 0, 1):  # the first test: most episodes stop here
+            return
+        running = state[4]
+        n_run = int(running.sum())
+        if self.batch >= 32 and 2 * n_run <= self.batch:
+            # few episodes still learn: iterate on those rows only, then put them back
+            idx = torch.nonzero(running).squeeze(1)
+            full = self._compact(idx)
+            sub = [t[idx] for t in state]
+            try:
+                self._iterate(_Problem(*(f[idx] for f in prob)), sub, 1, max_iters + 1)
+            finally:
+                self._expand(idx, full)
+            for t, u in zip(state, sub, strict=True):
+                t[idx] = u
+        else:
+            self._iterate(prob, state, 1, max_iters + 1)
+
+    def _restore(self, saved: tuple[Tensor, ...] | None, restore: Tensor) -> None:
+        """Give the episodes ``restore`` ``(B,)`` back the weights ``saved`` (if kept)."""
         if saved is not None and bool(restore.any()):
             for t, s in zip(
                 (self.U, self.V, self.W, self.dU, self.dV, self.dW), saved, strict=True
             ):
                 t.copy_(torch.where(restore.view(-1, 1, 1), s, t))
+
+    def _result(self, prob: _Problem, state: list[Tensor], started: Tensor, like: Tensor
+                ) -> NetworkStep:
+        """The :class:`NetworkStep` of one call (``state`` as :meth:`_iterate` left it), in
+        SI units, with the dtype and device of ``like``."""
+        Z3, iters, converged, diverged, _ = state
+        out_dtype, out_device = like.dtype, like.device
+        c = self._unit
         step = torch.where((started & ~diverged)[:, None], Z3, 0.0)  # [unit]
         dtheta = step * c if c != 1.0 else step
         # Reported metrics in SI units.
