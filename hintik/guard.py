@@ -36,7 +36,7 @@ from typing import ClassVar
 
 import torch
 
-from hintik.controllers.base import damped_pinv
+from hintik.linalg import damped_pinv
 from hintik.planner import Projection
 from hintik.status import reason_code
 
