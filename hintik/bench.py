@@ -1,4 +1,4 @@
-"""``hintik bench``: the wall time of the batched control loop.
+"""The wall time of the batched control loop (``hintik bench``, ``benchmarks/``).
 
 One :func:`simulate` of ``batch`` episodes for at most ``steps`` control steps,
 timed per step through its ``on_step`` hook. The step time is the median of the
@@ -14,25 +14,25 @@ Speed is measured here and in ``benchmarks/``, never asserted in the tests.
 
 from __future__ import annotations
 
-import argparse
-import inspect
-import json
 import math
-import os
 import platform
 import resource
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
 import torch
 
+from hintik.controllers import make_controller
 from hintik.errors import ConfigError
+from hintik.loop import Rollout, RunConfig, simulate
+from hintik.machine import check_device, machine_info
 
-__all__ = ["BenchResult", "bench", "controller_for", "machine_info", "add_commands"]
+__all__ = ["BenchResult", "bench", "controller_for", "machine_info", "DTYPES"]
 
-_DTYPES = {"float64": torch.float64, "float32": torch.float32}
+#: ``--dtype`` names -> torch dtypes
+DTYPES = {"float64": torch.float64, "float32": torch.float32}
 
 
 @dataclass(frozen=True)
@@ -82,36 +82,8 @@ class BenchResult:
         return asdict(self)
 
 
-def machine_info(device: str | torch.device = "cpu") -> dict[str, Any]:
-    """CPU model, cores, torch version and threads, the load (and the GPU's name on CUDA)."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    info: dict[str, Any] = {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
-        "torch": torch.__version__,
-        "threads": torch.get_num_threads(),
-        "python": platform.python_version(),
-    }
-    if hasattr(os, "getloadavg"):  # other work on the machine skews every timing
-        info["load_avg_1m"] = round(os.getloadavg()[0], 2)
-    dev = torch.device(device)
-    if dev.type == "cuda" and torch.cuda.is_available():
-        info["gpu"] = torch.cuda.get_device_name(dev)
-    return info
-
-
 def controller_for(arm: Any, name: str, **options: Any) -> Any:
     """A registered controller, given ``arm``'s structure where it asks for it (``use_arm``)."""
-    from hintik.controllers import make_controller
-
     ctrl = make_controller(name, **options)
     use_arm = getattr(ctrl, "use_arm", None)
     if use_arm is not None:
@@ -130,16 +102,44 @@ def _rss_mb() -> float:
     return r / (1024.0 * 1024.0) if platform.system() == "Darwin" else r / 1024.0
 
 
-def _check_device(device: str) -> torch.device:
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, ValueError):
-        raise ConfigError(f"--device {device!r}: not a torch device (cpu, cuda, cuda:0)") from None
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        raise ConfigError(f"--device {device!r}: no CUDA device is available here")
-    if dev.type not in ("cpu", "cuda"):
-        raise ConfigError(f"--device {device!r}: hintik runs on cpu or cuda")
-    return dev
+def _mem_mb(dev: torch.device) -> float:
+    """[MiB] peak allocated device memory (CUDA) or peak resident memory (CPU)."""
+    if dev.type == "cuda":
+        return torch.cuda.max_memory_allocated(dev) / 2**20
+    return _rss_mb()
+
+
+def _jacobian_times(
+    arm: Any, theta0: Any, batch: int, dev: torch.device, dtype: torch.dtype, calls: int
+) -> list[float]:
+    """[s] wall times of ``calls`` pytorch-kinematics Jacobians at the batch (after a warm-up)."""
+    th = torch.as_tensor(np.asarray(theta0, dtype=np.float64), dtype=dtype, device=dev)
+    th = th.reshape(1, -1).expand(batch, -1).contiguous()
+    arm.jacobian(th)  # warm-up (chain built and moved)
+    jt = []
+    for _ in range(max(1, calls)):
+        _sync(dev)
+        t0 = time.perf_counter()
+        arm.jacobian(th)
+        _sync(dev)
+        jt.append(time.perf_counter() - t0)
+    return jt
+
+
+def _step_times(
+    stamps: list[float], r: Rollout, total: float, batch: int
+) -> tuple[str, float, float, float, float]:
+    """(timing, loop_s, median and p90 step [s], episode-steps/s) from the step stamps."""
+    run = int(r.theta.shape[1] - 1)
+    if len(stamps) >= 2:
+        dt = np.diff(np.asarray(stamps))
+        loop_s = float(dt.sum())
+        # the timed steps are 1 .. len(dt); an episode runs in steps 0 .. ended - 1
+        busy = np.clip(r.ended - 1, 0, len(dt)).sum()
+        eps = float(busy) / loop_s if loop_s > 0 else math.inf
+        return "per_step", loop_s, float(np.median(dt)), float(np.percentile(dt, 90)), eps
+    step = total / max(1, run)
+    return "total", total, step, step, batch * max(1, run) / total
 
 
 def bench(
@@ -163,70 +163,33 @@ def bench(
         batch: B; steps: control steps at most.
         jacobian_calls: repetitions of the reference Jacobian call.
     """
-    from dataclasses import replace
-
-    from hintik.loop import RunConfig, simulate
-
     if batch < 1:
         raise ConfigError(f"--batch must be >= 1, got {batch}")
     if steps < 1:
         raise ConfigError(f"--steps must be >= 1, got {steps}")
-    dev = _check_device(str(device))
+    dev = check_device(str(device), types=("cpu", "cuda"))
     cfg = replace(config or RunConfig(), max_steps=steps)
     ctrl = controller_for(arm, cfg.controller, **cfg.controller_options)
-
     # the reference: one pytorch-kinematics Jacobian at the same batch
-    th = torch.as_tensor(np.asarray(theta0, dtype=np.float64), dtype=dtype, device=dev)
-    th = th.reshape(1, -1).expand(batch, -1).contiguous()
-    arm.jacobian(th)  # warm-up (chain built and moved)
-    jt = []
-    for _ in range(max(1, jacobian_calls)):
-        _sync(dev)
-        t0 = time.perf_counter()
-        arm.jacobian(th)
-        _sync(dev)
-        jt.append(time.perf_counter() - t0)
+    jt = _jacobian_times(arm, theta0, batch, dev, dtype, jacobian_calls)
 
     if dev.type == "cuda":
         torch.cuda.reset_peak_memory_stats(dev)
-        mem0 = torch.cuda.max_memory_allocated(dev) / 2**20
-    else:
-        mem0 = _rss_mb()
+    mem0 = _mem_mb(dev)
     stamps: list[float] = []
 
     def on_step(_k: int) -> None:
         _sync(dev)
         stamps.append(time.perf_counter())
 
-    kwargs: dict[str, Any] = {}
-    has_hook = "on_step" in inspect.signature(simulate).parameters
-    if has_hook:
-        kwargs["on_step"] = on_step
     t0 = time.perf_counter()
-    r = simulate(
-        arm, space, theta0, cfg, batch=batch, controller=ctrl, device=dev, dtype=dtype, **kwargs
-    )
+    r = simulate(arm, space, theta0, cfg, batch=batch, controller=ctrl, device=dev, dtype=dtype,
+                 on_step=on_step)
     _sync(dev)
     total = time.perf_counter() - t0
-    if dev.type == "cuda":
-        mem1 = torch.cuda.max_memory_allocated(dev) / 2**20
-    else:
-        mem1 = _rss_mb()
+    mem1 = _mem_mb(dev)
 
-    run = int(r.theta.shape[1] - 1)
-    if has_hook and len(stamps) >= 2:
-        dt = np.diff(np.asarray(stamps))
-        timing = "per_step"
-        loop_s = float(dt.sum())
-        med, p90 = float(np.median(dt)), float(np.percentile(dt, 90))
-        # the timed steps are 1 .. len(dt); an episode runs in steps 0 .. ended - 1
-        busy = np.clip(r.ended - 1, 0, len(dt)).sum()
-        eps = float(busy) / loop_s if loop_s > 0 else math.inf
-    else:
-        timing = "total"
-        loop_s = total
-        med = p90 = total / max(1, run)
-        eps = batch * max(1, run) / total
+    timing, loop_s, med, p90, eps = _step_times(stamps, r, total, batch)
     iters = [r.iters[b, 1 : int(r.length[b]) + 1] for b in range(r.batch)]
     flat = np.concatenate(iters) if iters else np.zeros(0)
     return BenchResult(
@@ -237,7 +200,7 @@ def bench(
         device=str(dev),
         dtype=str(dtype).replace("torch.", ""),
         batch=batch,
-        steps=run,
+        steps=int(r.theta.shape[1] - 1),
         steps_requested=steps,
         step_ms_median=1e3 * med,
         step_ms_p90=1e3 * p90,
@@ -251,66 +214,3 @@ def bench(
         timing=timing,
         machine=machine_info(dev),
     )
-
-
-def _cmd_bench(a: argparse.Namespace) -> int:
-    from hintik.arm import Arm
-    from hintik.cli import _theta0
-    from hintik.loop import RunConfig
-    from hintik.planner import PlannerConfig
-    from hintik.space import Space
-
-    if a.threads is not None:
-        if a.threads < 1:
-            raise ConfigError(f"--threads must be >= 1, got {a.threads}")
-        torch.set_num_threads(a.threads)
-    if a.dtype not in _DTYPES:
-        raise ConfigError(f"--dtype {a.dtype!r}: choose one of {', '.join(_DTYPES)}")
-    _check_device(a.device)
-    arm = Arm(a.robot)
-    space = Space.load(a.space)
-    th = np.radians(_theta0(a.theta0, arm.dof))
-    cfg = RunConfig(
-        controller=a.controller,
-        hint=a.hint,
-        seed=a.seed,
-        planner=PlannerConfig(kind=a.planner),
-        guard=not a.no_guard,
-    )
-    res = bench(
-        arm, space, th, cfg, batch=a.batch, steps=a.steps, device=a.device, dtype=_DTYPES[a.dtype]
-    )
-    if a.json:
-        print(json.dumps(res.to_dict()))
-    else:
-        m = res.machine
-        print(
-            f"{res.robot} in {res.space}, {res.controller} ({res.hint} hint), B = {res.batch}, "
-            f"{res.steps} steps on {res.device} ({res.dtype}): "
-            f"{res.step_ms_median:.2f} ms per step (median), "
-            f"{res.episode_steps_per_s:.0f} episode-steps/s, "
-            f"{res.nn_iters_median:g} iterations per step, "
-            f"Jacobian call {res.jacobian_ms_median:.3f} ms; "
-            f"{m['cpu']}, {m['cores']} cores, torch {m['torch']}, {m['threads']} threads"
-        )
-    return 0
-
-
-def add_commands(sub: Any) -> None:
-    """Add ``bench`` to the ``hintik`` command line's subparsers."""
-    p = sub.add_parser("bench", help="time the batched control loop")
-    p.add_argument("robot", help="a bundled robot's name (planar3, ...) or a URDF file")
-    p.add_argument("space", help="a bundled space's name or a space JSON file")
-    p.add_argument("--theta0", required=True, help="start pose, degrees: DEG,DEG,...")
-    p.add_argument("--controller", default="hint-nn")
-    p.add_argument("--hint", default="path", help="hint generator")
-    p.add_argument("--planner", default="centered", help="centered (default) or bisector")
-    p.add_argument("--no-guard", action="store_true", help="run without the loop's guard")
-    p.add_argument("--batch", type=int, default=1, help="episodes B in the batch")
-    p.add_argument("--steps", type=int, default=100, help="control steps at most")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
-    p.add_argument("--dtype", default="float64", help="float64 (default) or float32")
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
-    p.add_argument("--json", action="store_true", help="print the result as one JSON line")
-    p.set_defaults(func=_cmd_bench)

@@ -20,6 +20,7 @@ __all__ = [
     "OutputError",
     "short_list",
     "shown",
+    "one_line",
     "resolve_file",
 ]
 
@@ -84,6 +85,11 @@ def shown(text: object, limit: int = 80) -> str:
     """``text`` on one line, cut to ``limit`` characters, for a message."""
     t = " ".join(str(text).split())
     return t if len(t) <= limit else t[: limit - 3] + "..."
+
+
+def one_line(exc: BaseException, limit: int = 300) -> str:
+    """An exception's message on one line, cut to ``limit`` characters (its type if empty)."""
+    return shown(" ".join(str(exc).split()) or type(exc).__name__, limit)
 
 
 def resolve_file(name: object, *, folder: Path, suffix: str, kind: str,

@@ -23,7 +23,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from hintik.arm import Arm, resolve_robot
-from hintik.cli import _theta0
+from hintik.cli.common import theta0 as _theta0
 from hintik.errors import HintikError
 from hintik.space import Space
 

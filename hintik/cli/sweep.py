@@ -1,4 +1,4 @@
-"""``hintik sweep`` and ``hintik sweep-report`` (added to the CLI by ``hintik.cli``)."""
+"""``hintik sweep``: run a sweep file's episodes in batches (:func:`hintik.sweeps.sweep`)."""
 
 from __future__ import annotations
 
@@ -6,13 +6,12 @@ import argparse
 import json
 
 from hintik.errors import ConfigError
+from hintik.sweeps import report, sweep
 
-__all__ = ["add_commands"]
+__all__ = ["add_parser"]
 
 
 def _cmd_sweep(a: argparse.Namespace) -> int:
-    from hintik.sweeps import report, sweep
-
     if a.out is None and not a.dry_run:
         raise ConfigError("sweep: --out DIR is needed (except with --dry-run)")
     r = sweep(
@@ -48,26 +47,8 @@ def _cmd_sweep(a: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_report(a: argparse.Namespace) -> int:
-    from hintik.sweeps import report
-
-    heat = []
-    for h in a.heatmap or []:
-        parts = [p.strip() for p in h.split(",")]
-        if len(parts) != 2 or not all(parts):
-            raise ConfigError(f"--heatmap {h!r}: expected two parameters, PARAM,PARAM")
-        heat.append((parts[0], parts[1]))
-    params = [p.strip() for p in a.params.split(",")] if a.params else None
-    r = report(a.dir, params=params, heatmaps=heat or None, dest=a.dest)
-    if a.json:
-        print(json.dumps({"markdown": str(r.markdown), "figures": [str(f) for f in r.figures]}))
-    else:
-        print(f"wrote {r.markdown} and {len(r.figures)} figures")
-    return 0
-
-
-def add_commands(sub: argparse._SubParsersAction) -> None:
-    """Add ``sweep`` and ``sweep-report`` to the ``hintik`` subcommands."""
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add ``sweep`` to the ``hintik`` subcommands."""
     s = sub.add_parser(
         "sweep",
         help="a parameter sweep: batched rollouts -> DIR/results.parquet",
@@ -91,17 +72,3 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--report", action="store_true",
                    help="also write DIR/report/ (as hintik sweep-report)")
     s.set_defaults(func=_cmd_sweep)
-
-    r = sub.add_parser(
-        "sweep-report",
-        help="plots and a Markdown table of a sweep's results",
-        description="Collision rate and depth against each swept parameter, heatmaps for "
-        "pairs, and DIR/report/report.md.",
-    )
-    r.add_argument("dir", help="the sweep's output folder")
-    r.add_argument("--params", help="parameters to plot, P,P,... (default: the swept ones)")
-    r.add_argument("--heatmap", action="append",
-                   help="a heatmap for two parameters, P,P (repeatable; default: the first two)")
-    r.add_argument("--dest", help="folder for the report (default: DIR/report)")
-    r.add_argument("--json", action="store_true")
-    r.set_defaults(func=_cmd_report)

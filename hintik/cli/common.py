@@ -1,0 +1,89 @@
+"""What the ``hintik`` commands share: the argument parser, ``--theta0``, error handling.
+
+Bad input gets one line on stderr and exit status 2; an episode that ran exits
+0 whatever its outcome (its status says how it ended).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import sys
+from typing import NoReturn
+
+import torch
+
+from hintik.errors import HintikError, PoseError, one_line
+
+__all__ = ["Parser", "theta0", "dispatch"]
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, with usage errors in two short lines rather than the whole usage."""
+
+    def error(self, message: str) -> NoReturn:
+        if "--theta0" in message and "expected one argument" in message:
+            message += " (write --theta0=-10,20,30 when the first angle is negative)"
+        self.exit(2, f"{self.prog}: error: {message}\n(`{self.prog} -h` for help)\n")
+
+
+def theta0(text: str, n: int) -> list[float]:
+    """``--theta0`` text -> ``n`` finite numbers, as written (degrees; metres if prismatic).
+
+    Values are separated by commas or spaces. Raises :class:`PoseError` naming the value.
+    """
+    parts = re.split(r"[,\s]+", text.strip()) if text.strip() else []
+    if not parts:
+        raise PoseError(f"--theta0 is empty; give {n} values, one per joint [deg]")
+    out = []
+    for i, q in enumerate(parts):
+        shown = q if len(q) <= 20 else q[:17] + "..."
+        try:
+            v = float(q)
+        except ValueError:
+            what = "is empty" if not q else f"({shown!r}) is not a number"
+            raise PoseError(f"--theta0: value {i + 1} {what}") from None
+        if not math.isfinite(v):
+            raise PoseError(f"--theta0: value {i + 1} ({shown!r}) is not finite")
+        out.append(v)
+    if len(out) != n:
+        raise PoseError(f"--theta0: expected {n} values [deg], one per joint, got {len(out)}")
+    return out
+
+
+def dispatch(args: argparse.Namespace) -> int:
+    """Run the parsed command ``args.func(args)``: its exit status.
+
+    Returns 0 when the command ran, 2 for bad input (one line on stderr), 1 for an
+    internal error (a bug: two lines on stderr; ``HINTIK_DEBUG=1`` re-raises it
+    with its traceback), 130 when interrupted.
+    """
+    flush = _flush_subnormals(True)
+    try:
+        return int(args.func(args))
+    except HintikError as exc:
+        print(f"hintik: error: {one_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hintik: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if os.environ.get("HINTIK_DEBUG"):
+            raise
+        print(
+            f"hintik: internal error: {type(exc).__name__}: {one_line(exc, 200)}", file=sys.stderr
+        )
+        print("hintik: this is a bug; HINTIK_DEBUG=1 shows its traceback", file=sys.stderr)
+        return 1
+    finally:
+        if flush:
+            _flush_subnormals(False)
+
+
+def _flush_subnormals(on: bool) -> bool:
+    """Flush subnormal floats while a command runs (errors shrinking to 0 in the online
+    training must not drop to the slow subnormal path); restored afterwards, since
+    ``main`` may run inside another program (the tests)."""
+    return bool(torch.set_flush_denormal(on))

@@ -1,0 +1,207 @@
+"""``hintik run``: one episode, its summary line (or JSON), optional result file and figures."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hintik import loop
+from hintik.arm import Arm
+from hintik.cli.common import theta0
+from hintik.controllers import make_controller
+from hintik.errors import ConfigError, OutputError, PoseError, short_list
+from hintik.geometry import segment_distance
+from hintik.hints import make_hint
+from hintik.machine import check_device
+from hintik.planner import PlannerConfig
+from hintik.plot import plot_episode, plot_hints
+from hintik.sensor import SensorConfig
+from hintik.space import Space
+
+__all__ = ["add_parser"]
+
+#: [m] a start pose closer than this to a wall touches it
+_TOUCH = 1e-9
+
+
+def _start_pose(text: str, arm: Arm) -> list[float]:
+    """``--theta0`` -> the start pose in the arm's units (rad; m for prismatic joints).
+
+    Raises :class:`PoseError` for a wrong count or a value outside its joint's limits.
+    """
+    try:
+        values = theta0(text, arm.dof)
+    except PoseError as exc:
+        if "expected" not in str(exc):
+            raise
+        got = len(re.split(r"[,\s]+", text.strip()))
+        raise PoseError(
+            f"--theta0: {arm.name} has {arm.dof} joints ({short_list(arm.joint_names, 4)}), "
+            f"got {got} values"
+        ) from None
+    lo, hi = (x.numpy() for x in arm.limits())
+    theta = []
+    for v, name, kind, a, b in zip(values, arm.joint_names, arm.joint_types, lo, hi, strict=True):
+        metres = kind == "prismatic"
+        val = v if metres else math.radians(v)
+        if not a <= val <= b:
+            unit, (a_u, b_u) = ("m", (a, b)) if metres else ("deg", np.degrees([a, b]))
+            raise PoseError(
+                f"--theta0: joint {name!r} = {v:g} {unit} is outside its limits "
+                f"[{a_u:g}, {b_u:g}] {unit}"
+            )
+        theta.append(val)
+    return theta
+
+
+def _check_start(arm: Arm, space: Space, theta: list[float]) -> None:
+    """Raise :class:`PoseError` if the start pose touches a wall, naming the link."""
+    pts = arm.fk(torch.tensor([theta], dtype=torch.float64))[0]  # (F, 3)
+    walls = space.walls_tensor()
+    d = segment_distance(pts[:-1, None], pts[1:, None], walls[None, :, 0], walls[None, :, 1])
+    seg_d = d.amin(-1)  # (F-1,)
+    k = int(seg_d.argmin())
+    if float(seg_d[k]) <= _TOUCH:
+        raise PoseError(
+            f"--theta0: the start pose already touches a wall of {space.name!r} "
+            f"(link {arm.frame_names[k]!r})"
+        )
+
+
+def _writable(path: str | None, what: str, suffix: str | None = None) -> Path | None:
+    """Check that ``path`` can be written, without leaving a file behind."""
+    if path is None:
+        return None
+    p = Path(path)
+    try:
+        if p.is_dir():
+            raise OutputError(f"{what} {p}: is a folder")
+        if suffix is not None and p.suffix != suffix:
+            p = p.with_name(p.name + suffix)  # what numpy writes
+        if p.is_dir():
+            raise OutputError(f"{what} {p}: is a folder")
+        if not p.parent.is_dir():
+            raise OutputError(f"{what} {p}: folder {p.parent} does not exist")
+        existed = p.exists()
+        with open(p, "ab"):
+            pass
+        if not existed:
+            p.unlink()
+    except OSError as exc:
+        raise OutputError(f"{what} {p}: cannot write ({exc.strerror or exc})") from None
+    return p
+
+
+def _plot_format(path: str) -> None:
+    """Raise if ``--plot`` cannot be honoured: no matplotlib, or an unknown file type."""
+    try:
+        from matplotlib.backend_bases import FigureCanvasBase
+    except ImportError:
+        raise ConfigError("--plot needs matplotlib: pip install 'hintik[plot]'") from None
+    kinds = FigureCanvasBase.get_supported_filetypes()
+    ext = Path(path).suffix.lower().lstrip(".")
+    if ext and ext not in kinds:
+        raise OutputError(f"--plot {path}: unknown image type {ext!r}; use one of: png, pdf, svg")
+
+
+def _seed(text: str) -> int:
+    """``--seed``: an integer that fits torch's 64-bit seeds."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text[:20]!r}") from None
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"must be in [0, 2**63), got {text[:25]}")
+    return v
+
+
+def _config(a: argparse.Namespace) -> loop.RunConfig:
+    """The run's configuration; unknown controller or hint names raise here, before any work."""
+    make_controller(a.controller)
+    make_hint(a.hint)
+    return loop.RunConfig(
+        controller=a.controller,
+        hint=a.hint,
+        seed=a.seed,
+        max_steps=a.max_steps,
+        sensor=SensorConfig(noise_std=a.noise),
+        planner=PlannerConfig(kind=a.planner, depth=a.depth if a.depth is not None else math.inf),
+    )
+
+
+def _summary_line(s: dict) -> str:
+    """The episode's summary on one line."""
+    hint = f" ({s['hint']} hint)" if s["hint"] != "none" else ""
+    return (
+        f"{s['robot']} in {s['space']} with {s['controller']}{hint}: "
+        f"{s['status']}{' (' + s['reason'] + ')' if s['reason'] else ''}; "
+        f"depth {s['depth_m']:.3f} m, min clearance {s['min_clearance_m'] * 1e3:.1f} mm, "
+        f"max tracking error {s['tracking_max_m'] * 1e3:.3f} mm, {s['steps']} steps"
+    )
+
+
+def _cmd_run(a: argparse.Namespace) -> int:
+    # the cheap checks first, and every check before the run
+    cfg = _config(a)
+    for fig in (a.plot, a.plot_hints):
+        if fig is not None:
+            _plot_format(fig)
+    check_device(a.device)
+    arm = Arm(a.robot, end_link=a.end_link)
+    space = Space.load(a.space)
+    th = _start_pose(a.theta0, arm)
+    _check_start(arm, space, th)
+    out = _writable(a.out, "--out", ".npz")
+    plot = _writable(a.plot, "--plot")
+    hints_plot = _writable(a.plot_hints, "--plot-hints")
+    # looked up at the call, so that a test can replace hintik.loop.simulate
+    r = loop.simulate(arm, space, np.asarray(th), cfg, device=a.device)
+    ep = r.episode(0)
+    if out is not None:
+        ep.to_npz(out)
+    if plot is not None:
+        plot_episode(ep, space, plot)
+    if hints_plot is not None:
+        plot_hints(ep, hints_plot)
+    s = ep.summary()
+    print(json.dumps(s) if a.json else _summary_line(s))
+    return 0
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add ``run`` to the ``hintik`` subcommands."""
+    r = sub.add_parser("run", help="run one episode")
+    r.add_argument("robot", help="a bundled robot's name (planar3, ...) or a URDF file")
+    r.add_argument("space", help="a bundled space's name or a space JSON file")
+    r.add_argument(
+        "--theta0",
+        required=True,
+        help="start pose, one value per joint: DEG,DEG,... (metres for prismatic joints)",
+    )
+    r.add_argument("--end-link", help="the end link, where the chain branches (default: its leaf)")
+    r.add_argument(
+        "--controller", default="hint-nn", help="hint-nn (default); `hintik list` shows all"
+    )
+    r.add_argument("--hint", default="path", help="hint generator: path (default), fuzzy-tuned")
+    r.add_argument("--planner", default="centered", help="centered (default) or bisector")
+    r.add_argument("--seed", type=_seed, default=0, help="seed of the network's initial weights")
+    r.add_argument("--max-steps", type=int, default=2000)
+    r.add_argument(
+        "--depth",
+        type=float,
+        default=None,
+        help="path length to travel [m] before 'reached' (default: as far as it can)",
+    )
+    r.add_argument("--noise", type=float, default=0.0, help="range noise std [m]")
+    r.add_argument("--device", default="cpu")
+    r.add_argument("--out", help="write the result .npz here")
+    r.add_argument("--plot", help="write a figure (PNG) here")
+    r.add_argument("--plot-hints", help="write the hint generator's profiles theta_h (PNG) here")
+    r.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
+    r.set_defaults(func=_cmd_run)
