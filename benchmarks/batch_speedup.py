@@ -23,6 +23,7 @@ import time
 import numpy as np
 import torch
 
+from hintik.machine import cpu_name
 from hintik.sweeps import BatchSpec, _Cache, parse_sweep, plan, run_batch
 
 
@@ -37,17 +38,6 @@ def grid(batch: int, steps: int, segments: int, eta: list[float]) -> dict:
         "fixed": {"run": {"max_steps": steps}, "planner": {"max_segments": segments}},
         "grid": {"tube": {"bend_deg": bends, "diameter": diam}, "eta": eta, "seed": seeds},
     }
-
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def main() -> None:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -33,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a check
 from hintik.arm import Arm  # noqa: E402
 from hintik.bench import bench  # noqa: E402
 from hintik.loop import RunConfig, simulate  # noqa: E402
+from hintik.machine import cpu_name  # noqa: E402
 from hintik.scenarios import START_POSES  # noqa: E402
 from hintik.space import Space  # noqa: E402
 
@@ -102,7 +102,7 @@ def main() -> None:
         simulate(arm, space, th0, RunConfig(max_steps=a.steps))
     calls = count.n / a.steps
     lines = [
-        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"machine: {cpu_name()}, {os.cpu_count()} cores, "
         f"torch {torch.__version__}, 1 thread, float64",
         "",
         "| what | us per call |",

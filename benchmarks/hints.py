@@ -12,7 +12,6 @@ outcome. Writes ``docs/hints.md``. Run:
 from __future__ import annotations
 
 import argparse
-import platform
 import time
 from pathlib import Path
 
@@ -22,6 +21,7 @@ import torch
 from hintik.arm import Arm
 from hintik.hints import wrap
 from hintik.loop import RunConfig, simulate
+from hintik.machine import cpu_name
 from hintik.scenarios import START_POSES, SUITE_ROBOTS, suite
 from hintik.space import Space
 
@@ -67,7 +67,7 @@ def main() -> None:
                              "depth_m": ep.metrics.depth,
                              "jump": hint_jump(r.hint[b, :T], r.theta[b, :T], r.tracking[b, :T])})
     lines = [f"# Hint generators on the suite ({a.controller} controller)", "",
-             f"Machine: {platform.processor() or platform.machine()}, torch {torch.__version__};"
+             f"Machine: {cpu_name()}, torch {torch.__version__};"
              f" {time.perf_counter() - t0:.0f} s. Written by `benchmarks/hints.py`.", "",
              "Hint change per control step: *raw* is max |theta_h(t) - theta_h(t-1)|; "
              "*relative* subtracts the arm's own step, max |d theta_h - d theta| (links "

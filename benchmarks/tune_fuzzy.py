@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import platform
 import time
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from hintik.fuzzy import HintFuzzySystem, paper_defaults
 from hintik.fuzzy_hints import fuzzy_inputs
 from hintik.hints import HintContext, PathHint, wrap
 from hintik.loop import RunConfig, simulate
+from hintik.machine import cpu_name
 from hintik.scenarios import START_POSES, suite
 from hintik.space import Space
 
@@ -138,7 +138,7 @@ def main() -> None:
                           "tuned_held_out": rms(end["held_out"])},
         "iters": a.iters, "lr": a.lr, "every": a.every,
         "collect_s": round(t_collect, 1), "total_s": round(time.perf_counter() - t0, 1),
-        "machine": platform.processor() or platform.machine(), "torch": torch.__version__,
+        "machine": cpu_name(), "torch": torch.__version__,
     }
     (OUT / "tuned.meta.json").write_text(json.dumps(meta, indent=1) + "\n")
     print(json.dumps(meta["rms_error_deg"]))
