@@ -117,6 +117,205 @@ def _check_elements(xml: etree._Element, where: str) -> None:
                     )
 
 
+def _check_xml(data: bytes, where: str) -> None:
+    """The URDF text: well-formed XML with a ``<robot>`` root and well-formed elements."""
+    parser = etree.XMLParser(resolve_entities=False, no_network=True)
+    try:
+        xml = etree.fromstring(data, parser)
+    except etree.XMLSyntaxError as exc:
+        msg = shown(exc.msg or "empty", 80)
+        at = "" if "line" in msg else f", line {exc.lineno}"
+        raise RobotError(f"{where}: not well-formed XML ({msg}{at})") from None
+    if xml is None or not isinstance(xml.tag, str) or etree.QName(xml).localname != "robot":
+        tag = "nothing" if xml is None else f"<{shown(xml.tag, 30)}>"
+        raise RobotError(f"{where}: not a URDF (the root element is {tag}, not <robot>)")
+    _check_elements(xml, where)
+
+
+def _load_urdf(data: bytes, where: str) -> Any:
+    """The URDF read by yourdfpy (no meshes, no scene graph): its ``URDF`` object."""
+    import yourdfpy  # local: importing it pulls trimesh, which is slow to load
+
+    log = logging.getLogger("yourdfpy")
+    level = log.level
+    log.setLevel(logging.CRITICAL)  # its warnings would be extra stderr lines
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")  # NaN origins are reported below, by joint
+            return yourdfpy.URDF.load(
+                io.BytesIO(data),
+                build_scene_graph=False,
+                load_meshes=False,
+                load_collision_meshes=False,
+            )
+    except Exception as exc:  # yourdfpy raises assorted errors for bad URDF content
+        lines = str(exc).strip().splitlines()
+        msg = shown(lines[0], 100) if lines else type(exc).__name__
+        raise RobotError(f"{where}: not a valid URDF ({msg})") from None
+    finally:
+        log.setLevel(level)
+
+
+def _tree(robot: Any, where: str) -> tuple[list[str], dict[str, Any], dict[str, list[Any]]]:
+    """The robot's link names, each link's parent joint and each link's child joints.
+
+    Raises :class:`RobotError` for no links, a joint naming an undefined link, or a
+    link with two parent joints.
+    """
+    links = [link.name for link in robot.links]
+    if not links:
+        raise RobotError(f"{where}: the URDF has no links")
+    by_child: dict[str, Any] = {}  # yourdfpy Joint objects
+    children: dict[str, list[Any]] = {name: [] for name in links}
+    for j in robot.joints:
+        for role, link in (("parent", j.parent), ("child", j.child)):
+            if link not in children:
+                raise RobotError(
+                    f"{where}: joint {j.name!r}: {role} link {link!r} is not defined"
+                )
+        if j.child in by_child:
+            raise RobotError(
+                f"{where}: link {j.child!r} has two parent joints "
+                f"({by_child[j.child].name!r}, {j.name!r})"
+            )
+        by_child[j.child] = j
+        children[j.parent].append(j)
+    return links, by_child, children
+
+
+def _path_to(link: str, root: str, by_child: dict[str, Any]) -> list | None:
+    """The joints from ``root`` down to ``link``, root first; ``None`` if not below it."""
+    path: list = []
+    seen = set()
+    while link != root:
+        if link in seen or link not in by_child:
+            return None
+        seen.add(link)
+        joint = by_child[link]
+        path.append(joint)
+        link = joint.parent
+    return path[::-1]
+
+
+def _ends(
+    links: list[str],
+    by_child: dict[str, Any],
+    children: dict[str, list[Any]],
+    root_link: str | None,
+    end_link: str | None,
+    where: str,
+) -> tuple[str, str]:
+    """The chain's root and end links: as given (checked), else the single root / leaf."""
+    if root_link is None:
+        roots = [name for name in links if name not in by_child]
+        if len(roots) != 1:
+            raise RobotError(
+                f"{where}: expected one root link, found {len(roots)}"
+                + (f": {short_list(roots, 6)}" if roots else " (the joints form a loop)")
+            )
+        root_link = roots[0]
+    elif root_link not in children:
+        raise RobotError(
+            f"{where}: unknown root link {shown(root_link, 40)!r}; "
+            f"links: {short_list(links, 6)}"
+        )
+    if end_link is None:
+        leaves = [name for name in links if not children[name] and name != root_link]
+        reachable = [leaf for leaf in leaves if _path_to(leaf, root_link, by_child)]
+        if len(reachable) != 1:
+            raise RobotError(
+                f"{where}: the chain branches (leaves: {short_list(reachable, 4) or 'none'}); "
+                f"name the end link (end_link=, --end-link)"
+            )
+        end_link = reachable[0]
+    elif end_link not in children:
+        raise RobotError(
+            f"{where}: unknown end link {shown(end_link, 40)!r}; links: {short_list(links, 6)}"
+        )
+    return root_link, end_link
+
+
+def _chain_joints(
+    by_child: dict[str, Any], children: dict[str, list[Any]], root_link: str, end_link: str,
+    where: str,
+) -> list[Any]:
+    """The joints from the root to the end link: an unbranched chain of supported joints."""
+    chain_joints = _path_to(end_link, root_link, by_child)
+    if chain_joints is None:
+        raise RobotError(f"{where}: end link {end_link!r} is not below root link {root_link!r}")
+    for j in chain_joints[:-1]:
+        if len(children[j.child]) > 1:
+            names = short_list([c.name for c in children[j.child]], 3)
+            raise RobotError(
+                f"{where}: the chain branches at link {j.child!r} "
+                f"(joints {names}) between {root_link!r} and {end_link!r}"
+            )
+    if root_link != end_link and len(children[root_link]) > 1:
+        names = short_list([c.name for c in children[root_link]], 3)
+        raise RobotError(
+            f"{where}: the chain branches at root link {root_link!r} (joints {names})"
+        )
+    for j in chain_joints:
+        if j.type not in _SUPPORTED:
+            raise RobotError(
+                f"{where}: joint {j.name!r} is {shown(j.type, 20)}; hintik supports "
+                f"revolute, continuous, prismatic and fixed joints"
+            )
+        if j.mimic is not None:
+            raise RobotError(
+                f"{where}: joint {j.name!r} mimics {j.mimic.joint!r}; mimic "
+                f"joints are not supported"
+            )
+    return chain_joints
+
+
+def _origins(joints: list[Any], where: str) -> list[np.ndarray]:
+    """Every joint's ``(4, 4)`` origin transform (float64), checked finite and not too far."""
+    origins = []
+    for j in joints:
+        T = np.eye(4) if j.origin is None else np.asarray(j.origin, dtype=np.float64)
+        if not np.all(np.isfinite(T)):
+            raise RobotError(f"{where}: joint {j.name!r}: origin is not finite")
+        if np.abs(T[:3, 3]).max() > _FAR:
+            raise RobotError(f"{where}: joint {j.name!r}: origin is beyond {_FAR:.0e} m")
+        origins.append(T)
+    return origins
+
+
+def _axes(movable: list[Any], where: str) -> np.ndarray:
+    """``(n, 3)`` unit axes of the movable joints (x where the URDF gives none)."""
+    axes = []
+    for j in movable:
+        axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=np.float64)
+        scale = float(np.abs(axis).max()) if axis.shape == (3,) else math.nan
+        if not math.isfinite(scale) or scale == 0.0:
+            raise RobotError(
+                f"{where}: joint {j.name!r}: axis must be a non-zero finite vector"
+            )
+        axis = axis / scale  # scaled first: the norm of a huge or tiny axis is exact
+        axes.append(axis / np.linalg.norm(axis))
+    return np.stack(axes)
+
+
+def _limits(movable: list[Any], where: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(lower (n,), upper (n,))`` [rad or m] of the movable joints; +-inf where unlimited."""
+    lower, upper = [], []
+    for j in movable:
+        lim = j.limit
+        if j.type == "continuous" or lim is None:
+            lo, hi = -math.inf, math.inf
+        else:
+            lo = -math.inf if lim.lower is None else float(lim.lower)
+            hi = math.inf if lim.upper is None else float(lim.upper)
+        if math.isnan(lo) or math.isnan(hi):
+            raise RobotError(f"{where}: joint {j.name!r}: a limit is not a number")
+        if lo > hi:
+            raise RobotError(f"{where}: joint {j.name!r}: lower limit {lo} > upper limit {hi}")
+        lower.append(lo)
+        upper.append(hi)
+    return np.asarray(lower), np.asarray(upper)
+
+
 @dataclass(frozen=True)
 class Kinematics:
     """Forward kinematics and the positional Jacobian at one batch of configurations.
@@ -200,170 +399,27 @@ class Arm:
 
     # ------------------------------------------------------------------ parsing
     def _build(self, data: bytes, where: str, end_link: str | None, root_link: str | None) -> None:
-        import yourdfpy  # local: importing it pulls trimesh, which is slow to load
-
-        parser = etree.XMLParser(resolve_entities=False, no_network=True)
-        try:
-            xml = etree.fromstring(data, parser)
-        except etree.XMLSyntaxError as exc:
-            msg = shown(exc.msg or "empty", 80)
-            at = "" if "line" in msg else f", line {exc.lineno}"
-            raise RobotError(f"{where}: not well-formed XML ({msg}{at})") from None
-        if xml is None or not isinstance(xml.tag, str) or etree.QName(xml).localname != "robot":
-            tag = "nothing" if xml is None else f"<{shown(xml.tag, 30)}>"
-            raise RobotError(f"{where}: not a URDF (the root element is {tag}, not <robot>)")
-        _check_elements(xml, where)
-        log = logging.getLogger("yourdfpy")
-        level = log.level
-        log.setLevel(logging.CRITICAL)  # its warnings would be extra stderr lines
-        try:
-            with warnings.catch_warnings(), np.errstate(all="ignore"):
-                warnings.simplefilter("ignore")  # NaN origins are reported below, by joint
-                urdf = yourdfpy.URDF.load(
-                    io.BytesIO(data),
-                    build_scene_graph=False,
-                    load_meshes=False,
-                    load_collision_meshes=False,
-                )
-        except Exception as exc:  # yourdfpy raises assorted errors for bad URDF content
-            lines = str(exc).strip().splitlines()
-            msg = shown(lines[0], 100) if lines else type(exc).__name__
-            raise RobotError(f"{where}: not a valid URDF ({msg})") from None
-        finally:
-            log.setLevel(level)
-        robot = urdf.robot
+        """Read and check the URDF ``data``; set the chain's names, origins, axes, limits."""
+        _check_xml(data, where)
+        robot = _load_urdf(data, where).robot
         self.name: str = robot.name or Path(where).stem
-        links = [link.name for link in robot.links]
-        if not links:
-            raise RobotError(f"{where}: the URDF has no links")
-        joints = list(robot.joints)
-        by_child: dict[str, Any] = {}  # yourdfpy Joint objects
-        children: dict[str, list[Any]] = {name: [] for name in links}
-        for j in joints:
-            for role, link in (("parent", j.parent), ("child", j.child)):
-                if link not in children:
-                    raise RobotError(
-                        f"{where}: joint {j.name!r}: {role} link {link!r} is not defined"
-                    )
-            if j.child in by_child:
-                raise RobotError(
-                    f"{where}: link {j.child!r} has two parent joints "
-                    f"({by_child[j.child].name!r}, {j.name!r})"
-                )
-            by_child[j.child] = j
-            children[j.parent].append(j)
-        roots = [name for name in links if name not in by_child]
-        if root_link is None:
-            if len(roots) != 1:
-                raise RobotError(
-                    f"{where}: expected one root link, found {len(roots)}"
-                    + (f": {short_list(roots, 6)}" if roots else " (the joints form a loop)")
-                )
-            root_link = roots[0]
-        elif root_link not in children:
-            raise RobotError(
-                f"{where}: unknown root link {shown(root_link, 40)!r}; "
-                f"links: {short_list(links, 6)}"
-            )
-        if end_link is None:
-            leaves = [name for name in links if not children[name] and name != root_link]
-            reachable = [leaf for leaf in leaves if self._path_to(leaf, root_link, by_child)]
-            if len(reachable) != 1:
-                raise RobotError(
-                    f"{where}: the chain branches (leaves: {short_list(reachable, 4) or 'none'}); "
-                    f"name the end link (end_link=, --end-link)"
-                )
-            end_link = reachable[0]
-        elif end_link not in children:
-            raise RobotError(
-                f"{where}: unknown end link {shown(end_link, 40)!r}; links: {short_list(links, 6)}"
-            )
-        chain_joints = self._path_to(end_link, root_link, by_child)
-        if chain_joints is None:
-            raise RobotError(f"{where}: end link {end_link!r} is not below root link {root_link!r}")
-        for j in chain_joints[:-1]:
-            if len(children[j.child]) > 1:
-                names = short_list([c.name for c in children[j.child]], 3)
-                raise RobotError(
-                    f"{where}: the chain branches at link {j.child!r} "
-                    f"(joints {names}) between {root_link!r} and {end_link!r}"
-                )
-        if root_link != end_link and len(children[root_link]) > 1:
-            names = short_list([c.name for c in children[root_link]], 3)
-            raise RobotError(
-                f"{where}: the chain branches at root link {root_link!r} (joints {names})"
-            )
-        for j in chain_joints:
-            if j.type not in _SUPPORTED:
-                raise RobotError(
-                    f"{where}: joint {j.name!r} is {shown(j.type, 20)}; hintik supports "
-                    f"revolute, continuous, prismatic and fixed joints"
-                )
-            if j.mimic is not None:
-                raise RobotError(
-                    f"{where}: joint {j.name!r} mimics {j.mimic.joint!r}; mimic "
-                    f"joints are not supported"
-                )
+        links, by_child, children = _tree(robot, where)
+        root_link, end_link = _ends(links, by_child, children, root_link, end_link, where)
+        chain_joints = _chain_joints(by_child, children, root_link, end_link, where)
         self.root_link: str = root_link
         self.end_link: str = end_link
         self._joints = chain_joints
-        origins = []
-        for j in chain_joints:
-            T = np.eye(4) if j.origin is None else np.asarray(j.origin, dtype=np.float64)
-            if not np.all(np.isfinite(T)):
-                raise RobotError(f"{where}: joint {j.name!r}: origin is not finite")
-            if np.abs(T[:3, 3]).max() > _FAR:
-                raise RobotError(f"{where}: joint {j.name!r}: origin is beyond {_FAR:.0e} m")
-            origins.append(T)
-        self._origins = origins
+        self._origins = _origins(chain_joints, where)
         movable = [j for j in chain_joints if j.type != "fixed"]
         if not movable:
             raise RobotError(
                 f"{where}: the chain {root_link!r} -> {end_link!r} has no movable joint"
             )
-        axes = []
-        for j in movable:
-            axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=np.float64)
-            scale = float(np.abs(axis).max()) if axis.shape == (3,) else math.nan
-            if not math.isfinite(scale) or scale == 0.0:
-                raise RobotError(
-                    f"{where}: joint {j.name!r}: axis must be a non-zero finite vector"
-                )
-            axis = axis / scale  # scaled first: the norm of a huge or tiny axis is exact
-            axes.append(axis / np.linalg.norm(axis))
-        self._axes = np.stack(axes)
+        self._axes = _axes(movable, where)
         self.joint_names: list[str] = [j.name for j in movable]
         self.frame_names: list[str] = [root_link] + [j.child for j in chain_joints]
         self.joint_types: list[str] = [_SUPPORTED[j.type] for j in movable]
-        lower, upper = [], []
-        for j in movable:
-            lim = j.limit
-            if j.type == "continuous" or lim is None:
-                lo, hi = -math.inf, math.inf
-            else:
-                lo = -math.inf if lim.lower is None else float(lim.lower)
-                hi = math.inf if lim.upper is None else float(lim.upper)
-            if math.isnan(lo) or math.isnan(hi):
-                raise RobotError(f"{where}: joint {j.name!r}: a limit is not a number")
-            if lo > hi:
-                raise RobotError(f"{where}: joint {j.name!r}: lower limit {lo} > upper limit {hi}")
-            lower.append(lo)
-            upper.append(hi)
-        self._lower = np.asarray(lower)
-        self._upper = np.asarray(upper)
-
-    @staticmethod
-    def _path_to(link: str, root: str, by_child: dict[str, object]) -> list | None:
-        path: list = []
-        seen = set()
-        while link != root:
-            if link in seen or link not in by_child:
-                return None
-            seen.add(link)
-            joint = by_child[link]
-            path.append(joint)
-            link = joint.parent  # type: ignore[attr-defined]
-        return path[::-1]
+        self._lower, self._upper = _limits(movable, where)
 
     def _chain(self, dtype: torch.dtype, device: torch.device) -> pk.SerialChain:
         key = (dtype, str(device))
