@@ -608,8 +608,3 @@ class Arm:
 
         J = torch.autograd.functional.jacobian(ee, theta, vectorize=True)  # (3, B, n)
         return J.permute(1, 0, 2)
-
-    def check_limits(self, theta: torch.Tensor) -> torch.Tensor:
-        """``(B,)`` bool, True where every joint is within its limits."""
-        lo, hi = self.limits(theta.dtype, theta.device)
-        return ((theta >= lo) & (theta <= hi)).all(-1)
