@@ -30,11 +30,11 @@ from torch.overrides import TorchFunctionMode
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from hintik.arm import Arm  # noqa: E402
-from hintik.bench import bench  # noqa: E402
 from hintik.loop import RunConfig, simulate  # noqa: E402
 from hintik.machine import cpu_name  # noqa: E402
 from hintik.scenarios import START_POSES  # noqa: E402
 from hintik.space import Space  # noqa: E402
+from hintik.timing import bench  # noqa: E402
 
 
 def per_call_us(f, n: int = 3000) -> float:

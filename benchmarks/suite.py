@@ -37,11 +37,11 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
 from hintik.arm import Arm  # noqa: E402
-from hintik.bench import controller_for, machine_info  # noqa: E402
 from hintik.loop import RunConfig, simulate  # noqa: E402
 from hintik.reproduce import as_written_config  # noqa: E402
 from hintik.scenarios import START_POSES, SUITE_ROBOTS, suite  # noqa: E402
 from hintik.space import Space  # noqa: E402
+from hintik.timing import controller_for, machine_info  # noqa: E402
 
 
 @dataclass(frozen=True)

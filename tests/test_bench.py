@@ -1,4 +1,4 @@
-"""``hintik bench`` and :func:`hintik.bench.bench` at tiny sizes (no timing is asserted)."""
+"""``hintik bench`` and :func:`hintik.timing.bench` at tiny sizes (no timing is asserted)."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ import pytest
 import torch
 
 from hintik.arm import Arm
-from hintik.bench import bench, controller_for, machine_info
 from hintik.cli import main
 from hintik.controllers.distance import Distance
 from hintik.loop import RunConfig
 from hintik.space import Space
+from hintik.timing import bench, controller_for, machine_info
 
 ARGS = ["bench", "planar3", "planar3-bend45L", "--theta0=165,-153,-11"]
 KEYS = ("step_ms_median", "episode_steps_per_s", "nn_iters_median", "batch", "controller", "device")

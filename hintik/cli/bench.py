@@ -1,4 +1,4 @@
-"""``hintik bench``: time the batched control loop (the timing itself is :mod:`hintik.bench`)."""
+"""``hintik bench``: time the batched control loop (the timing itself is :mod:`hintik.timing`)."""
 
 from __future__ import annotations
 
@@ -9,13 +9,13 @@ import numpy as np
 import torch
 
 from hintik.arm import Arm
-from hintik.bench import DTYPES, BenchResult, bench
 from hintik.cli.common import theta0
 from hintik.errors import ConfigError
 from hintik.loop import RunConfig
 from hintik.machine import check_device
 from hintik.planner import PlannerConfig
 from hintik.space import Space
+from hintik.timing import DTYPES, BenchResult, bench
 
 __all__ = ["add_parser"]
 

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from hintik.controllers import CONTROLLERS
-from hintik.controllers.network import HintNN
+from hintik.controllers.hint_nn import HintNN
 from hintik.errors import ConfigError, UnknownNameError
 from hintik.hints import HINTS, make_hint
 from hintik.network import NetworkConfig
