@@ -212,25 +212,29 @@ class Guard:
 
     def __init__(self, limits: Sequence[Limit]) -> None:
         self.limits = tuple(limits)
-        self._codes: torch.Tensor | None = None
+        self._tables: tuple[torch.Tensor, torch.Tensor] | None = None
 
     def __repr__(self) -> str:
         return f"Guard({list(self.limits)!r})"
 
+    def _rank_tables(self, device: torch.device) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(L, 1)`` ranks, the first limit highest (L), and the reason code of each rank
+        (rank 0: none broken)."""
+        if self._tables is None or self._tables[0].device != device:
+            L = len(self.limits)
+            rank = torch.arange(L, 0, -1, device=device)[:, None]
+            codes = [0] + [reason_code(lim.reason) for lim in reversed(self.limits)]
+            self._tables = rank, torch.tensor(codes, device=device)
+        return self._tables
+
     def check(self, c: Candidate) -> torch.Tensor:
         """``(B,)`` long: the code (:data:`hintik.status.REASONS`) of the first limit each
         episode's candidate breaks, 0 where it breaks none."""
-        dev = c.dtheta.device
-        if self._codes is None or self._codes.device != dev:
-            self._codes = torch.tensor([0] + [reason_code(lim.reason) for lim in self.limits],
-                                       device=dev)
         if not self.limits:
-            return torch.zeros(c.dtheta.shape[0], dtype=torch.long, device=dev)
-        L = len(self.limits)
+            return torch.zeros(c.dtheta.shape[0], dtype=torch.long, device=c.dtheta.device)
+        rank, codes = self._rank_tables(c.dtheta.device)
         bad = torch.stack([lim.violated(c) for lim in self.limits])  # (L, B)
-        rank = torch.arange(L, 0, -1, device=dev)[:, None]  # the first limit ranks highest
-        first = (bad * rank).amax(0)  # 0: none broken; else L + 1 - index of the first
-        return self._codes[torch.where(first > 0, L + 1 - first, 0)]
+        return codes[(bad * rank).amax(0)]
 
     @classmethod
     def standard(cls, *, max_step: float, tol: float, lower: torch.Tensor,

@@ -260,10 +260,11 @@ def plan_stage(fx: Setup, robot: RobotState, world: WorldState, sensor: Explorin
     robot.stop(fail, BLOCKED, _DEAD_END)
 
 
-def advance_stage(fx: Setup, robot: RobotState) -> tuple[torch.Tensor, torch.Tensor]:
-    """Stage 2: p_d advances on the tracking episodes. Returns p_d ``(B, 3)`` and
-    ``(B,)`` bool, p_d beyond the arm's reach."""
-    active = robot.active
+def advance_stage(
+    fx: Setup, robot: RobotState, active: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Stage 2: p_d advances on the tracking episodes (``active``: ``(B,)`` running).
+    Returns p_d ``(B, 3)`` and ``(B,)`` bool, p_d beyond the arm's reach."""
     robot.path = advance(robot.path, fx.planner, active & ~robot.entering)
     target = robot.path.target
     far = active & (torch.linalg.vector_norm(target - robot.base, dim=-1)
@@ -289,8 +290,8 @@ def hint_stage(
 
 
 def control_stage(
-    fx: Setup, robot: RobotState, target: torch.Tensor, far: torch.Tensor,
-    dtheta_h: torch.Tensor | None,
+    fx: Setup, robot: RobotState, active: torch.Tensor, target: torch.Tensor,
+    far: torch.Tensor, dtheta_h: torch.Tensor | None,
 ) -> tuple[StepOutput, torch.Tensor, torch.Tensor]:
     """Stage 4: the controller's joint step. Returns its output, dp and J (task rows)."""
     m = fx.task_dims
@@ -298,7 +299,7 @@ def control_stage(
     J = robot.kin.jacobian[:, :m]
     out = robot.controller.step(StepInput(
         theta=robot.theta, jacobian=J, dp=dp, dtheta_h=dtheta_h, points=robot.kin.points,
-        active=robot.active & ~far, max_step=fx.config.max_joint_step,
+        active=active & ~far, max_step=fx.config.max_joint_step,
     ))
     return out, dp, J
 
@@ -322,11 +323,10 @@ class Proposal:
 
 
 def propose_stage(
-    fx: Setup, robot: RobotState, out: StepOutput, target: torch.Tensor, far: torch.Tensor,
-    dp: torch.Tensor, J: torch.Tensor, segs: Segments,
+    fx: Setup, robot: RobotState, active: torch.Tensor, out: StepOutput, target: torch.Tensor,
+    far: torch.Tensor, dp: torch.Tensor, J: torch.Tensor, segs: Segments,
 ) -> Proposal:
     """Where the controller's step would take the arm (the arm's own model)."""
-    active = robot.active
     finite = torch.isfinite(out.dtheta).all(-1) & ~out.diverged
     dth = out.dtheta.masked_fill(~(active & finite)[:, None], 0.0)
     cand = robot.theta + dth
@@ -341,10 +341,11 @@ def propose_stage(
     return Proposal(step=step, kin=kin_c, links=jc, projection=pr, finite=finite)
 
 
-def guard_stage(fx: Setup, robot: RobotState, prop: Proposal) -> torch.Tensor:
+def guard_stage(
+    fx: Setup, robot: RobotState, active: torch.Tensor, prop: Proposal
+) -> torch.Tensor:
     """Stage 5: stop the episodes whose step the guard refuses (``blocked``) or whose
     controller failed (``diverged``). Returns ``(B,)`` bool, the steps accepted."""
-    active = robot.active
     why = fx.guard.check(prop.step)
     run_ok = active & prop.finite
     blocked = run_ok & (why > 0)
@@ -423,12 +424,12 @@ def _step(fx: Setup, robot: RobotState, world: WorldState, sensor: ExploringSens
     """One control step of every running episode (the stages in order), recorded."""
     plan_stage(fx, robot, world, sensor)
     active = robot.active
-    target, far = advance_stage(fx, robot)
+    target, far = advance_stage(fx, robot, active)
     segs, win = robot.window.get(robot.path)
     theta_h, dtheta_h = hint_stage(fx, robot, target, segs, win)
-    out, dp, J = control_stage(fx, robot, target, far, dtheta_h)
-    prop = propose_stage(fx, robot, out, target, far, dp, J, segs)
-    ok = guard_stage(fx, robot, prop)
+    out, dp, J = control_stage(fx, robot, active, target, far, dtheta_h)
+    prop = propose_stage(fx, robot, active, out, target, far, dp, J, segs)
+    ok = guard_stage(fx, robot, active, prop)
     clr, c_b = evaluate_stage(fx, robot, world, prop, ok)
     apply_stage(fx, robot, world, prop, ok, c_b, dtheta_h, win)
     rec.record(world.rows, theta=robot.theta, joints=robot.kin.points, target=target,
