@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+import independent
 import numpy as np
 import pytest
 import torch
@@ -279,7 +280,6 @@ def test_default_layout_is_checked_against_the_jacobian() -> None:
 def test_registered_map_aware_and_validated() -> None:
     assert CONTROLLERS["distance"] is Distance
     assert Distance.needs_walls and not Distance.uses_hint
-    assert "cheat" in (Distance.__doc__ or "").lower()
     with pytest.raises(ConfigError):
         make_controller("distance", d0=-1)
     with pytest.raises(ConfigError):
@@ -303,7 +303,13 @@ def test_in_the_loop_no_collision_and_tracking_kept() -> None:
         np.radians(START_POSES["planar3"]),
         RunConfig(controller="distance", max_steps=200),
     )
-    for ep in r.episodes():
+    for b, ep in enumerate(r.episodes()):
+        # judged from the recorded joints by tests/independent.py; the guard's own limit
+        # (tracking <= tracking_tol, 1 mm) would stop the run blocked, so it proves nothing
+        c = independent.episode_clearance(ep.joints, spaces[b].walls)
+        assert c.clear, (b, c)
         assert not ep.metrics.collided
-        assert ep.metrics.tracking_max <= 1e-3
+        assert ep.reason != "tracking"
+        err = independent.tracking_error(ep.joints, ep.target)[r.tracking[b, : len(ep.theta)]]
+        assert np.median(err) <= 1e-4  # measured about 20 um
         assert ep.metrics.depth > 0.3

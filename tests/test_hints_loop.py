@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import independent
 import numpy as np
 import pytest
 import torch
@@ -207,23 +208,48 @@ def planar3_runs():
 
 
 def test_default_controller_tracks_and_stays_clear(planar3_runs) -> None:
+    """Judged by tests/independent.py from the recorded joints, not by hintik.metrics.
+
+    The guard stops a run ``blocked`` rather than let the end-effector leave p_d by more
+    than ``tracking_tol`` (1 mm) or a joint move more than ``max_joint_step`` (2 deg), so
+    those limits say nothing about the controller; the walls are no part of the guard.
+    """
     r = planar3_runs["hint-nn"]
+    cfg = RunConfig()
     for b in range(r.batch):
         ep = r.episode(b)
-        m = ep.metrics
-        assert not m.collided and m.min_clearance > 0
-        assert ep.status == "blocked"  # these tubes are longer than the arm's reach
-        assert m.tracking_max <= 1e-3
-        assert m.max_joint_step <= math.radians(2.0) + 1e-12
-        assert m.depth > 1.0
+        # no link touches a wall, at the recorded steps or on the way between them
+        c = independent.episode_clearance(ep.joints, r.spaces[b].walls)
+        assert c.clear, (b, c)
+        assert ep.metrics.min_clearance <= c.value + 1e-9  # a lower bound, as documented
+        assert not ep.metrics.collided
+        # these tubes are longer than the arm's reach: it stops where the arm or its cone
+        # ends, not because the controller failed to track or moved too fast
+        assert (ep.status, ep.reason) in {("blocked", "reach"), ("blocked", "cone")}
+        err = independent.tracking_error(ep.joints, ep.target)[r.tracking[b, : len(ep.theta)]]
+        # the guard allows 1 mm; the network is trained to 0.1 mm (tol) per step, and
+        # the median stays below that (measured 17-53 um; 0.6 mm only near the reach)
+        assert np.median(err) <= 1e-4
+        assert err.max() <= cfg.tracking_tol
+        assert ep.metrics.tracking_max == pytest.approx(err.max(), abs=1e-12)
+        steps = independent.joint_steps(ep.theta)
+        assert steps.max() <= cfg.max_joint_step + 1e-12
+        assert ep.metrics.max_joint_step == pytest.approx(steps.max(), abs=1e-12)
+        assert ep.metrics.depth > 1.0
         # the network really was trained online: few iterations per step after the first
         assert np.median(ep.iters[2:]) <= 5
 
 
 def test_plain_pseudoinverse_collides_where_the_default_does_not(planar3_runs) -> None:
-    pinv = [planar3_runs["pinv"].episode(b) for b in range(3)]
+    r = planar3_runs["pinv"]
+    pinv = [r.episode(b) for b in range(3)]
     assert sum(e.metrics.collided for e in pinv) >= 1
     assert all(e.status == "collided" for e in pinv if e.metrics.collided)
+    for b, e in enumerate(pinv):
+        # the independent evaluation agrees: within its slack of a wall where the loop
+        # saw contact, clear where it did not
+        c = independent.episode_clearance(e.joints, r.spaces[b].walls)
+        assert c.clear == (not e.metrics.collided), (b, c, e.status)
 
 
 def test_entrance_aligns_the_last_link_holding_the_end_effector() -> None:
