@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from cases import joint, robot
 
 from hintik.arm import Arm, bundled_robots
-from hintik.errors import HintikError, RobotError
 
 PLANAR = {"planar3": (3, 1.0), "planar4": (4, 1.0), "planar5": (5, 0.75)}
 BATCHES = (1, 3, 6, 7)
@@ -345,119 +345,12 @@ def test_bundled_robots_found_by_name() -> None:
     assert Arm(path).dof == 3
 
 
-def test_unknown_robot_name_lists_bundled() -> None:
-    with pytest.raises(RobotError, match="planar3") as exc:
-        Arm("no_such_robot")
-    assert "no_such_robot" in str(exc.value)
-
-
-# ---------------------------------------------------------------- errors
-def _links(*names: str) -> str:
-    return "".join(f'<link name="{n}"/>' for n in names)
-
-
-def _joint(name: str, parent: str, child: str, kind: str = "revolute", extra: str = "") -> str:
-    lim = '<limit lower="-1" upper="1" effort="1" velocity="1"/>' if kind == "revolute" else ""
-    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/>'
-            f'<child link="{child}"/><origin xyz="1 0 0"/><axis xyz="0 0 1"/>{lim}{extra}</joint>')
-
-
-def _robot(body: str) -> bytes:
-    return f'<?xml version="1.0"?><robot name="r">{body}</robot>'.encode()
-
-
-def _write(tmp_path: Path, name: str, data: bytes) -> Path:
-    p = tmp_path / name
-    p.write_bytes(data)
-    return p
-
-
-def test_error_missing_file(tmp_path: Path) -> None:
-    p = tmp_path / "absent_robot.urdf"
-    with pytest.raises(RobotError, match="absent_robot.urdf"):
-        Arm(p)
-    with pytest.raises(RobotError, match="absent_robot.urdf"):
-        Arm(str(p))
-
-
-def test_error_is_a_hintik_error() -> None:
-    assert issubclass(RobotError, HintikError)
-
-
-def test_error_malformed_xml(tmp_path: Path) -> None:
-    p = _write(tmp_path, "malformed.urdf", b'<robot name="r"><link name="a"></robot>')
-    with pytest.raises(RobotError, match="malformed.urdf"):
-        Arm(p)
-    with pytest.raises(RobotError, match="XML"):
-        Arm(b'<robot name="r"><link name="a"></robot>')
-
-
-def test_error_truncated_urdf(tmp_path: Path) -> None:
-    text = Path(Arm("planar3").source).read_bytes()
-    p = _write(tmp_path, "truncated.urdf", text[: len(text) // 2])
-    with pytest.raises(RobotError, match="truncated.urdf"):
-        Arm(p)
-
-
-def test_error_joint_to_undefined_link(tmp_path: Path) -> None:
-    body = _links("a", "b") + _joint("j1", "a", "b") + _joint("j2", "b", "ghost")
-    p = _write(tmp_path, "ghost.urdf", _robot(body))
-    with pytest.raises(RobotError) as exc:
-        Arm(p)
-    msg = str(exc.value)
-    assert "ghost.urdf" in msg
-    assert "ghost" in msg.replace("ghost.urdf", "")
-
-
-def test_error_chain_branches_between_root_and_end(tmp_path: Path) -> None:
-    body = (_links("a", "b", "c", "d") + _joint("j1", "a", "b") + _joint("j2", "b", "c")
-            + _joint("j3", "b", "d"))
-    p = _write(tmp_path, "branch.urdf", _robot(body))
-    with pytest.raises(RobotError, match="branch") as exc:
-        Arm(p)  # two leaves, no end link named
-    assert "branch.urdf" in str(exc.value)
-    assert "c" in str(exc.value) and "d" in str(exc.value)
-    with pytest.raises(RobotError) as exc:
-        Arm(p, end_link="c")  # the chain a -> c branches at b
-    msg = str(exc.value)
-    assert "'b'" in msg
-    assert "j2" in msg and "j3" in msg
-
-
+# ---------------------------------------------------------------- chains
+# (bad URDFs: the table of tests/cases.py, run by test_errors.py and test_cli.py)
 def test_branch_below_the_end_link_is_allowed() -> None:
     # a -> b -> c is the chain; c's own children (d, e) lie beyond the end link
-    body = (_links("a", "b", "c", "d", "e") + _joint("j1", "a", "b") + _joint("j2", "b", "c")
-            + _joint("j3", "c", "d") + _joint("j4", "c", "e"))
-    arm = Arm(_robot(body), end_link="c")
+    urdf = robot(joint("j1", "a", "b"), joint("j2", "b", "c"), joint("j3", "c", "d"),
+                 joint("j4", "c", "e"), links=("a", "b", "c", "d", "e"))
+    arm = Arm(urdf, end_link="c")
     assert arm.end_link == "c" and arm.dof == 2
     assert arm.frame_names == ["a", "b", "c"]
-
-
-def test_error_unknown_end_link() -> None:
-    body = _links("a", "b") + _joint("j1", "a", "b")
-    with pytest.raises(RobotError, match="'nowhere'"):
-        Arm(_robot(body), end_link="nowhere")
-
-
-@pytest.mark.parametrize("kind", ["floating", "planar"])
-def test_error_floating_and_planar_joints(kind: str) -> None:
-    body = (_links("a", "b", "c") + _joint("good", "a", "b")
-            + _joint(f"bad_{kind}", "b", "c", kind=kind))
-    with pytest.raises(RobotError, match=f"'bad_{kind}'") as exc:
-        Arm(_robot(body))
-    assert kind in str(exc.value)
-
-
-def test_error_mimic_joint() -> None:
-    body = (_links("a", "b", "c") + _joint("leader", "a", "b")
-            + _joint("follower", "b", "c", extra='<mimic joint="leader" multiplier="1"/>'))
-    with pytest.raises(RobotError, match="'follower'") as exc:
-        Arm(_robot(body))
-    assert "mimic" in str(exc.value)
-
-
-def test_error_no_movable_joint() -> None:
-    body = _links("a", "b", "c") + _joint("f1", "a", "b", "fixed") + _joint("f2", "b", "c", "fixed")
-    with pytest.raises(RobotError, match="no movable joint") as exc:
-        Arm(_robot(body))
-    assert "'a'" in str(exc.value) and "'c'" in str(exc.value)

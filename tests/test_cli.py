@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cases import ROBOT_PATHS, SPACE_CASES, SPACE_PATHS, URDF_CASES, Case, file_bytes, joint, robot
 
 from hintik.cli import main
 
@@ -52,96 +53,36 @@ def write(tmp_path: Path, name: str, data: str | bytes) -> str:
     return str(p)
 
 
-def joint(name: str, parent: str, child: str, kind: str = "revolute", extra: str = "") -> str:
-    limit = '<limit lower="-3" upper="3" effort="1" velocity="1"/>' if kind == "revolute" else ""
-    return (
-        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-        f'<origin xyz="1 0 0"/><axis xyz="0 0 1"/>{limit}{extra}</joint>'
-    )
-
-
-def robot(*joints: str, links: str = "a b c d") -> str:
-    body = "".join(f'<link name="{n}"/>' for n in links.split()) + "".join(joints)
-    return f'<?xml version="1.0"?>\n<robot name="test">\n{body}\n</robot>\n'
-
-
 CHAIN3 = [joint("j1", "a", "b"), joint("j2", "b", "c"), joint("j3", "c", "d")]
-ZERO = "".join(
-    f'<joint name="j{i}" type="revolute"><parent link="{p}"/><child link="{c}"/>'
-    f'<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
-    for i, (p, c) in enumerate([("a", "b"), ("b", "c"), ("c", "d")])
-)
 PLANAR3 = (ROOT / "robots" / "planar3.urdf").read_text()
 
-URDFS = {
-    "not well-formed": ("<robot name='x'><link name='a'></robot>", ("XML",)),
-    "truncated": (PLANAR3[: len(PLANAR3) // 2], ("bad.urdf",)),
-    "empty": ("", ("XML",)),
-    "not a robot": ('<link name="a"/>', ("<robot>",)),
-    "branching": (
-        robot(joint("j1", "a", "b"), joint("j2", "b", "c"), joint("j3", "b", "d")),
-        ("branches", "--end-link"),
-    ),
-    "floating": (
-        robot(joint("j1", "a", "b"), joint("free", "b", "c", "floating"), links="a b c"),
-        ("'free'", "floating"),
-    ),
-    "planar": (
-        robot(joint("j1", "a", "b"), joint("slide", "b", "c", "planar"), links="a b c"),
-        ("'slide'", "planar"),
-    ),
-    "mimic": (
-        robot(
-            joint("j1", "a", "b"),
-            joint("copy", "b", "c", extra='<mimic joint="j1"/>'),
-            links="a b c",
-        ),
-        ("'copy'", "mimic"),
-    ),
-    "zero length": (robot(ZERO), ("zero length",)),
-    "bad origin": (
-        robot(joint("j1", "a", "b", extra="").replace('xyz="1 0 0"', 'xyz="1 0"')),
-        ("'j1'", "origin"),
-    ),
-    "NaN origin": (robot(*CHAIN3).replace('xyz="1 0 0"', 'xyz="nan 0 0"', 1), ("'j1'", "origin")),
-    "undefined link": (robot(joint("j1", "a", "ghost")), ("'ghost'",)),
-}
 
-
-@pytest.mark.parametrize("case", sorted(URDFS))
-def test_bad_urdf(tmp_path: Path, capsys, case: str) -> None:
-    text, needles = URDFS[case]
-    urdf = write(tmp_path, "bad.urdf", text)
-    rc, out, err = run_cli(capsys, "run", urdf, TUBE, "--theta0=0,0,0", "--out", "r.npz")
-    assert_bad_input(rc, err, "bad.urdf", *needles)
+def assert_one_line(rc: int, out: str, err: str, *needles: str, tmp: Path) -> None:
+    """Bad input files: exit 2, one short line on stderr naming ``needles``, nothing on
+    stdout; the test's temporary folder ``tmp`` does not count toward the line's length."""
+    assert_bad_input(rc, err.replace(str(tmp), ""), *needles)
+    assert len(err.strip().splitlines()) == 1, err
     assert out == ""
 
 
-def test_missing_and_unreadable_urdf(tmp_path: Path, capsys, monkeypatch) -> None:
-    rc, _, err = run_cli(capsys, "run", str(tmp_path / "absent.urdf"), TUBE, START)
-    assert_bad_input(rc, err, "absent.urdf", "no such")
-    rc, _, err = run_cli(capsys, "run", "planar9", TUBE, START)
-    assert_bad_input(rc, err, "planar9", "planar3")
-    (tmp_path / "folder.urdf").mkdir()
-    rc, _, err = run_cli(capsys, "run", str(tmp_path / "folder.urdf"), TUBE, START)
-    assert_bad_input(rc, err, "folder.urdf", "folder")
+@pytest.mark.parametrize("case", [c.param for c in URDF_CASES if c.cli])
+def test_bad_urdf(tmp_path: Path, capsys, case: Case) -> None:
+    """Every case of tests/cases.py that the command line can express."""
+    urdf = write(tmp_path, "bad.urdf", file_bytes(case))
+    extra = ["--end-link", case.kwargs["end_link"]] if "end_link" in case.kwargs else []
+    rc, out, err = run_cli(capsys, "run", urdf, TUBE, "--theta0=0,0,0", *extra)
+    assert_one_line(rc, out, err, "bad.urdf", *case.needles, *case.cli_needles, tmp=tmp_path)
 
-    locked = write(tmp_path, "locked.urdf", PLANAR3)
-    real = Path.read_bytes
 
-    def denied(self: Path) -> bytes:
-        if self.name == "locked.urdf":
-            raise PermissionError(13, "Permission denied", str(self))
-        return real(self)
-
-    monkeypatch.setattr(Path, "read_bytes", denied)
-    rc, _, err = run_cli(capsys, "run", locked, TUBE, START)
-    assert_bad_input(rc, err, "locked.urdf", "Permission denied")
+@pytest.mark.parametrize(("make", "needles"), [pytest.param(m, n, id=i) for i, m, n in ROBOT_PATHS])
+def test_robot_path_errors(tmp_path: Path, capsys, monkeypatch, make, needles) -> None:
+    rc, out, err = run_cli(capsys, "run", make(tmp_path, monkeypatch), TUBE, START)
+    assert_one_line(rc, out, err, *needles, tmp=tmp_path)
 
 
 def test_end_link(tmp_path: Path, capsys) -> None:
     hand = robot(*CHAIN3, joint("f1", "d", "e", "fixed"), joint("f2", "d", "f", "fixed"),
-                 links="a b c d e f")  # fmt: skip
+                 links=("a", "b", "c", "d", "e", "f"))  # fmt: skip
     urdf = write(tmp_path, "hand.urdf", hand)
     rc, _, err = run_cli(capsys, "run", urdf, TUBE, START)
     assert_bad_input(rc, err, "branches", "--end-link")
@@ -157,41 +98,18 @@ def test_end_link(tmp_path: Path, capsys) -> None:
     assert json.loads(out.strip().splitlines()[-1])["steps"] <= 3
 
 
-GOOD_WALLS = [[[1.0, 0.5], [3.0, 0.5]], [[1.0, -0.5], [3.0, -0.5]]]
-SPACES = {
-    "not JSON": ("{not json", ("not JSON", "line")),
-    "empty": ("", ("not JSON",)),
-    "deep": ("[" * 100_000, ("not JSON",)),
-    "no walls": ({"diameter": 1.0}, ("'walls'",)),
-    "empty walls": ({"diameter": 1.0, "walls": []}, ("'walls'",)),
-    "wall not a pair": ({"diameter": 1, "walls": [[[0, 0], [1, 0], [2, 0]]]}, ("walls[0]",)),
-    "point not 2-D": ({"diameter": 1, "walls": [[[0], [1]]]}, ("walls[0][0]",)),
-    "point text": ({"diameter": 1, "walls": [[[0, 0], ["1", 0]]]}, ("walls[0][1]",)),
-    "point NaN": ('{"diameter": 1, "walls": [[[0, 0], [NaN, 0]]]}', ("walls[0][1]", "finite")),
-    "point inf": ('{"diameter": 1, "walls": [[[0, 0], [1e999, 0]]]}', ("walls[0][1]", "finite")),
-    "zero-length wall": ({"diameter": 1, "walls": [[[2, 2], [2, 2]]]}, ("walls[0]", "zero")),
-    "no diameter": ({"walls": GOOD_WALLS}, ("'diameter'",)),
-    "diameter NaN": ('{"diameter": NaN, "walls": [[[0, 0], [1, 0]]]}', ("'diameter'",)),
-    "diameter zero": ({"diameter": 0, "walls": GOOD_WALLS}, ("'diameter'",)),
-    "diameter negative": ({"diameter": -1, "walls": GOOD_WALLS}, ("'diameter'",)),
-    "diameter text": ({"diameter": "1", "walls": GOOD_WALLS}, ("'diameter'",)),
-}
-
-
-@pytest.mark.parametrize("case", sorted(SPACES))
-def test_bad_space(tmp_path: Path, capsys, case: str) -> None:
-    data, needles = SPACES[case]
-    space = write(tmp_path, "bad.json", data if isinstance(data, str) else json.dumps(data))
+@pytest.mark.parametrize("case", [c.param for c in SPACE_CASES if c.cli])
+def test_bad_space(tmp_path: Path, capsys, case: Case) -> None:
+    """Every case of tests/cases.py."""
+    space = write(tmp_path, "bad.json", file_bytes(case))
     rc, out, err = run_cli(capsys, "run", "planar3", space, START)
-    assert_bad_input(rc, err, "bad.json", *needles)
-    assert out == ""
+    assert_one_line(rc, out, err, "bad.json", *case.needles, tmp=tmp_path)
 
 
-def test_missing_space(tmp_path: Path, capsys) -> None:
-    rc, _, err = run_cli(capsys, "run", "planar3", str(tmp_path / "absent.json"), START)
-    assert_bad_input(rc, err, "absent.json", "no such")
-    rc, _, err = run_cli(capsys, "run", "planar3", "bend99", START)
-    assert_bad_input(rc, err, "bend99", "hintik list")
+@pytest.mark.parametrize(("make", "needles"), [pytest.param(m, n, id=i) for i, m, n in SPACE_PATHS])
+def test_space_path_errors(tmp_path: Path, capsys, monkeypatch, make, needles) -> None:
+    rc, out, err = run_cli(capsys, "run", "planar3", make(tmp_path, monkeypatch), START)
+    assert_one_line(rc, out, err, *needles, tmp=tmp_path)
 
 
 THETA0 = {

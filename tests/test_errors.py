@@ -1,8 +1,9 @@
 """Bad input raises the matching HintikError with a short message naming what and
 where; faults at run time end the episode with a truthful status (issue 7).
 
-The CLI's answer to each of these is in ``test_cli.py``; random and mutated input
-to the loaders is in ``test_loaders_fuzz.py``.
+The bad robot and space files are the tables of ``cases.py``; the CLI's answer to
+each of them is in ``test_cli.py``; random and mutated input to the loaders is in
+``test_loaders_fuzz.py``.
 """
 
 from __future__ import annotations
@@ -15,13 +16,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from cases import (
+    CHAIN,
+    GOOD_SPACE,
+    ROBOT_PATHS,
+    SPACE_CASES,
+    SPACE_PATHS,
+    URDF_CASES,
+    Case,
+    file_bytes,
+)
 
 import hintik
 from hintik import Arm, RunConfig, Space
 from hintik.controllers import Controller, StepInput, StepOutput, damped_pinv, make_controller
 from hintik.errors import (
-    ConfigError,
-    HintikError,
     OutputError,
     PoseError,
     RobotError,
@@ -36,32 +45,18 @@ from hintik.planner import PlannerConfig
 START = np.radians([165.0, -153.0, -11.0])  # planar3 at the mouth of the bundled tubes
 
 
-def short(exc: pytest.ExceptionInfo, *needles: str) -> str:
-    """The message: one line, short, naming each of ``needles``."""
+def short(exc: pytest.ExceptionInfo, *needles: str, file: Path | None = None) -> str:
+    """The message: one line, short, naming each of ``needles``; ``file``'s folder, the
+    test's own temporary one, does not count toward its length."""
     msg = str(exc.value)
-    assert "\n" not in msg and len(msg) <= 200, msg
+    own = msg.replace(str(file.parent), "") if file is not None else msg
+    assert "\n" not in msg and len(own) <= 200, msg
     for n in needles:
         assert n in msg, (n, msg)
     return msg
 
 
-# ---------------------------------------------------------------- URDF text
-
-
-def joint(name: str, parent: str, child: str, kind: str = "revolute", extra: str = "") -> str:
-    limit = '<limit lower="-3" upper="3" effort="1" velocity="1"/>' if kind == "revolute" else ""
-    return (
-        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-        f'<origin xyz="1 0 0"/><axis xyz="0 0 1"/>{limit}{extra}</joint>'
-    )
-
-
-def robot(*joints: str, links: tuple[str, ...] = ("a", "b", "c", "d")) -> bytes:
-    body = "".join(f'<link name="{n}"/>' for n in links) + "".join(joints)
-    return f'<?xml version="1.0"?>\n<robot name="test">\n{body}\n</robot>\n'.encode()
-
-
-CHAIN = robot(joint("j1", "a", "b"), joint("j2", "b", "c"), joint("j3", "c", "d"))
+# ---------------------------------------------------------------- robots
 
 
 def write(tmp_path: Path, name: str, data: bytes | str) -> Path:
@@ -70,46 +65,32 @@ def write(tmp_path: Path, name: str, data: bytes | str) -> Path:
     return p
 
 
-def test_every_error_is_a_hintik_error() -> None:
-    for cls in (RobotError, SpaceError, PoseError, ConfigError, UnknownNameError, OutputError):
-        assert issubclass(cls, HintikError)
-
-
 def test_valid_chain_loads_from_bytes_text_and_file(tmp_path: Path) -> None:
     for src in (CHAIN, CHAIN.decode(), write(tmp_path, "chain.urdf", CHAIN)):
         arm = Arm(src)
         assert arm.dof == 3 and arm.end_link == "d" and arm.reach == pytest.approx(3.0)
 
 
-# ---------------------------------------------------------------- robots: files
-
-
-def test_missing_urdf_file(tmp_path: Path) -> None:
+@pytest.mark.parametrize("case", [c.param for c in URDF_CASES])
+def test_bad_urdf_names_file_and_field(tmp_path: Path, case: Case) -> None:
+    """Every case of tests/cases.py (the CLI's test runs the same table)."""
+    p = write(tmp_path, "bad.urdf", file_bytes(case))
     with pytest.raises(RobotError) as exc:
-        Arm(tmp_path / "absent.urdf")
-    short(exc, "absent.urdf", "no such")
+        Arm(p, **case.kwargs)
+    short(exc, "bad.urdf", *case.needles, file=p)
+    with pytest.raises(RobotError) as exc:  # the same text, given as bytes
+        Arm(file_bytes(case), **case.kwargs)
+    short(exc, *case.needles)
 
 
-def test_urdf_path_is_a_folder(tmp_path: Path) -> None:
-    (tmp_path / "dir.urdf").mkdir()
-    with pytest.raises(RobotError) as exc:
-        Arm(tmp_path / "dir.urdf")
-    short(exc, "dir.urdf", "folder")
-
-
-def test_unreadable_urdf(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    p = write(tmp_path, "locked.urdf", CHAIN)
-    real = Path.read_bytes
-
-    def denied(self: Path) -> bytes:
-        if self.name == "locked.urdf":
-            raise PermissionError(13, "Permission denied", str(self))
-        return real(self)
-
-    monkeypatch.setattr(Path, "read_bytes", denied)
-    with pytest.raises(RobotError) as exc:
-        Arm(p)
-    short(exc, "locked.urdf", "cannot read", "Permission denied")
+@pytest.mark.parametrize(("make", "needles"), [pytest.param(m, n, id=i) for i, m, n in ROBOT_PATHS])
+def test_robot_path_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, make, needles) -> None:
+    src = make(tmp_path, monkeypatch)
+    sources = [src, Path(src)] if os.sep in src else [src]
+    for s in sources:
+        with pytest.raises(RobotError) as exc:
+            Arm(s)
+        short(exc, *needles)
 
 
 @pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="root reads any file")
@@ -124,92 +105,10 @@ def test_unreadable_urdf_by_mode(tmp_path: Path) -> None:
         p.chmod(0o644)
 
 
-def test_unknown_bundled_robot_lists_them() -> None:
-    with pytest.raises(RobotError) as exc:
-        Arm("planar9")
-    short(exc, "planar9", "planar3")
-
-
 def test_not_a_robot_object() -> None:
     with pytest.raises(RobotError) as exc:
         Arm(42)  # type: ignore[arg-type]
     short(exc, "int")
-
-
-# ---------------------------------------------------------------- robots: content
-
-
-def test_xml_not_well_formed(tmp_path: Path) -> None:
-    p = write(tmp_path, "broken.urdf", b"<robot name='x'><link name='a'></robot>")
-    with pytest.raises(RobotError) as exc:
-        Arm(p)
-    short(exc, "broken.urdf", "XML", "line")
-
-
-def test_binary_garbage_is_not_xml(tmp_path: Path) -> None:
-    p = write(tmp_path, "garbage.urdf", bytes(range(256)))
-    with pytest.raises(RobotError) as exc:
-        Arm(p)
-    short(exc, "garbage.urdf", "XML")
-
-
-@pytest.mark.parametrize("cut", [0.3, 0.6, 0.95])
-def test_truncated_urdf(tmp_path: Path, cut: float) -> None:
-    text = Path(hintik.arm.resolve_robot("planar3")).read_bytes()
-    p = write(tmp_path, "truncated.urdf", text[: int(len(text) * cut)])
-    with pytest.raises(RobotError) as exc:
-        Arm(p)
-    short(exc, "truncated.urdf")
-
-
-def test_root_element_not_robot() -> None:
-    with pytest.raises(RobotError) as exc:
-        Arm(b'<link name="a"/>')
-    short(exc, "<link>", "<robot>")
-
-
-def test_chain_branches_between_root_and_end() -> None:
-    urdf = robot(
-        joint("j1", "a", "b"),
-        joint("j2", "b", "c"),
-        joint("j3", "b", "d"),
-    )
-    with pytest.raises(RobotError) as exc:
-        Arm(urdf)
-    short(exc, "branches", "end")
-    with pytest.raises(RobotError) as exc:
-        Arm(urdf, end_link="c", root_link="a")
-    short(exc, "branches", "'b'")
-    # a branch below the end link is not in the chain
-    assert (
-        Arm(
-            robot(joint("j1", "a", "b"), joint("j2", "b", "c"), joint("j3", "b", "d")), end_link="b"
-        ).dof
-        == 1
-    )
-
-
-def test_branching_message_stays_short_with_many_links() -> None:
-    leaves = tuple(f"leaf_with_a_long_name_{i}" for i in range(60))
-    joints = [joint("j0", "a", "b")] + [joint(f"j{i + 1}", "b", n) for i, n in enumerate(leaves)]
-    with pytest.raises(RobotError) as exc:
-        Arm(robot(*joints, links=("a", "b") + leaves))
-    short(exc, "branches", "more")
-    with pytest.raises(RobotError) as exc:
-        Arm(robot(*joints, links=("a", "b") + leaves), end_link="nowhere")
-    short(exc, "'nowhere'", "more")
-
-
-def test_unknown_end_link() -> None:
-    with pytest.raises(RobotError) as exc:
-        Arm(CHAIN, end_link="nowhere")
-    short(exc, "end link", "'nowhere'", "a, b, c, d")
-    with pytest.raises(RobotError) as exc:
-        Arm(CHAIN, root_link="nowhere")
-    short(exc, "root link", "'nowhere'")
-    with pytest.raises(RobotError) as exc:
-        Arm(CHAIN, end_link=3)  # type: ignore[arg-type]
-    short(exc, "end_link")
 
 
 def test_end_link_selects_a_shorter_chain() -> None:
@@ -217,208 +116,40 @@ def test_end_link_selects_a_shorter_chain() -> None:
     assert arm.end_link == "c" and arm.dof == 2
 
 
-@pytest.mark.parametrize("kind", ["floating", "planar"])
-def test_floating_and_planar_joints(kind: str) -> None:
-    with pytest.raises(RobotError) as exc:
-        Arm(robot(joint("j1", "a", "b"), joint("odd", "b", "c", kind), links=("a", "b", "c")))
-    short(exc, "'odd'", kind)
-
-
-def test_mimic_joint() -> None:
-    urdf = robot(
-        joint("j1", "a", "b"),
-        joint("copy", "b", "c", extra='<mimic joint="j1"/>'),
-        links=("a", "b", "c"),
-    )
-    with pytest.raises(RobotError) as exc:
-        Arm(urdf)
-    short(exc, "'copy'", "mimic")
-
-
-def test_arm_of_zero_length() -> None:
-    body = "".join(
-        f'<joint name="j{i}" type="revolute"><parent link="{p}"/><child link="{c}"/>'
-        f'<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
-        for i, (p, c) in enumerate([("a", "b"), ("b", "c"), ("c", "d")])
-    )
-    with pytest.raises(RobotError) as exc:
-        Arm(robot(body))
-    short(exc, "zero length")
-
-
-def test_no_movable_joint() -> None:
-    with pytest.raises(RobotError) as exc:
-        Arm(robot(joint("weld", "a", "b", "fixed"), links=("a", "b")))
-    short(exc, "no movable joint")
-
-
-@pytest.mark.parametrize(
-    ("extra", "needles"),
-    [
-        ('<origin xyz="1 0"/>', ("'j2'", "origin xyz", "3 numbers")),
-        ('<origin xyz="1 zero 0"/>', ("'j2'", "origin xyz")),
-        ('<limit lower="low" upper="1" effort="1" velocity="1"/>', ("'j2'", "limit lower")),
-    ],
-)
-def test_bad_numbers_name_the_joint(extra: str, needles: tuple[str, ...]) -> None:
-    j2 = (
-        f'<joint name="j2" type="revolute"><parent link="b"/><child link="c"/>{extra}'
-        f'<axis xyz="0 0 1"/></joint>'
-    )
-    with pytest.raises(RobotError) as exc:
-        Arm(robot(joint("j1", "a", "b"), j2, links=("a", "b", "c")))
-    short(exc, *needles)
-
-
-@pytest.mark.parametrize(
-    ("origin", "axis", "limit", "needle"),
-    [
-        ("nan 0 0", "0 0 1", ("-1", "1"), "origin"),
-        ("1e300 0 0", "0 0 1", ("-1", "1"), "origin"),
-        ("1 0 0", "0 0 0", ("-1", "1"), "axis"),
-        ("1 0 0", "0 nan 1", ("-1", "1"), "axis"),
-        ("1 0 0", "0 0 1", ("nan", "1"), "limit"),
-        ("1 0 0", "0 0 1", ("1", "-1"), "limit"),
-    ],
-)
-def test_non_finite_or_degenerate_joint_data(origin, axis, limit, needle: str) -> None:
-    j = (
-        f'<joint name="bad" type="revolute"><parent link="a"/><child link="b"/>'
-        f'<origin xyz="{origin}"/><axis xyz="{axis}"/>'
-        f'<limit lower="{limit[0]}" upper="{limit[1]}" effort="1" velocity="1"/></joint>'
-    )
-    with pytest.raises(RobotError) as exc:
-        Arm(robot(j, links=("a", "b")))
-    short(exc, "'bad'", needle)
-
-
-@pytest.mark.parametrize(
-    ("urdf", "needle"),
-    [
-        (robot(joint("j1", "a", "ghost")), "'ghost'"),
-        (robot(joint("j1", "a", "b"), joint("j1", "b", "c")), "twice"),
-        (robot(links=("a", "a")), "twice"),
-        (robot(joint("j1", "a", "b"), joint("j2", "c", "b")), "two parent joints"),
-        (b'<robot name="x"><link name="a"/><joint type="revolute"/></robot>', "no name"),
-    ],
-)
-def test_inconsistent_structure(urdf: bytes, needle: str) -> None:
-    with pytest.raises(RobotError) as exc:
-        Arm(urdf)
-    short(exc, needle)
-
-
 # ---------------------------------------------------------------- spaces
 
-GOOD = {"diameter": 1.0, "walls": [[[1.0, 0.5], [3.0, 0.5]], [[1.0, -0.5], [3.0, -0.5]]]}
 
-
-def space_file(tmp_path: Path, data: object, name: str = "bad_space.json") -> Path:
-    return write(tmp_path, name, json.dumps(data) if not isinstance(data, str) else data)
-
-
-def test_missing_space_file(tmp_path: Path) -> None:
-    with pytest.raises(SpaceError) as exc:
-        Space.load(tmp_path / "absent.json")
-    short(exc, "absent.json", "no such")
-
-
-def test_space_path_is_a_folder(tmp_path: Path) -> None:
-    (tmp_path / "dir.json").mkdir()
-    with pytest.raises(SpaceError) as exc:
-        Space.load(tmp_path / "dir.json")
-    short(exc, "dir.json", "folder")
-
-
-def test_unreadable_space_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    p = space_file(tmp_path, GOOD, "locked.json")
-    real = Path.read_bytes
-
-    def denied(self: Path) -> bytes:
-        if self.name == "locked.json":
-            raise PermissionError(13, "Permission denied", str(self))
-        return real(self)
-
-    monkeypatch.setattr(Path, "read_bytes", denied)
+@pytest.mark.parametrize("case", [c.param for c in SPACE_CASES])
+def test_bad_space_names_file_and_field(tmp_path: Path, case: Case) -> None:
+    """Every case of tests/cases.py (the CLI's test runs the same table)."""
+    p = write(tmp_path, "bad_space.json", file_bytes(case))
     with pytest.raises(SpaceError) as exc:
         Space.load(p)
-    short(exc, "locked.json", "cannot read", "Permission denied")
+    short(exc, "bad_space.json", *case.needles, file=p)
+    if not isinstance(case.content, (str, bytes)):
+        with pytest.raises(SpaceError) as exc:
+            Space.from_dict(case.content)
+        short(exc, *case.needles)
 
 
-def test_unknown_bundled_space() -> None:
-    with pytest.raises(SpaceError) as exc:
-        Space.load("nowhere-tube")
-    short(exc, "nowhere-tube", "hintik list")
-
-
-@pytest.mark.parametrize(
-    "text",
-    ["{not json", "", '{"walls": [1, 2', "[" * 100_000, "1" * 5000, '{"diameter": 1,}'],
-    ids=["garbled", "empty", "truncated", "deep", "long-int", "trailing-comma"],
-)
-def test_space_not_json(tmp_path: Path, text: str) -> None:
-    with pytest.raises(SpaceError) as exc:
-        Space.load(space_file(tmp_path, text))
-    short(exc, "bad_space.json", "not JSON")
-
-
-def test_space_not_utf8(tmp_path: Path) -> None:
-    p = write(tmp_path, "latin.json", '{"name": "caf\xe9"}'.encode("latin-1"))
-    with pytest.raises(SpaceError) as exc:
-        Space.load(p)
-    short(exc, "latin.json", "UTF-8")
+@pytest.mark.parametrize(("make", "needles"), [pytest.param(m, n, id=i) for i, m, n in SPACE_PATHS])
+def test_space_path_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, make, needles) -> None:
+    src = make(tmp_path, monkeypatch)
+    sources = [src, Path(src)] if os.sep in src else [src]
+    for s in sources:
+        with pytest.raises(SpaceError) as exc:
+            Space.load(s)
+        short(exc, *needles)
 
 
 def test_space_with_utf8_bom_loads(tmp_path: Path) -> None:
-    p = write(tmp_path, "bom.json", b"\xef\xbb\xbf" + json.dumps(GOOD).encode())
+    p = write(tmp_path, "bom.json", b"\xef\xbb\xbf" + json.dumps(GOOD_SPACE).encode())
     assert len(Space.load(p).walls) == 2
-
-
-BAD_SPACES = {
-    "no walls": ({"diameter": 1.0}, "'walls'"),
-    "empty walls": ({"diameter": 1.0, "walls": []}, "'walls'"),
-    "walls a dict": ({"diameter": 1.0, "walls": {"a": 1}}, "'walls'"),
-    "wall not a pair": ({"diameter": 1.0, "walls": [[[0, 0], [1, 0], [2, 0]]]}, "walls[0]"),
-    "wall a number": ({"diameter": 1.0, "walls": [[[0, 0], [1, 0]], 7]}, "walls[1]"),
-    "point 1-D": ({"diameter": 1.0, "walls": [[[0], [1]]]}, "walls[0][0]"),
-    "point 4-D": ({"diameter": 1.0, "walls": [[[0, 0, 0, 0], [1, 0, 0, 0]]]}, "walls[0][0]"),
-    "point text": ({"diameter": 1.0, "walls": [[[0, 0], [1, "y"]]]}, "walls[0][1]"),
-    "point null": ({"diameter": 1.0, "walls": [[[0, None], [1, 0]]]}, "walls[0][0]"),
-    "point NaN": ({"diameter": 1.0, "walls": [[[0, 0], [math.nan, 0]]]}, "walls[0][1]"),
-    "point inf": ({"diameter": 1.0, "walls": [[[0, 0], [1, -math.inf]]]}, "walls[0][1]"),
-    "point huge int": ({"diameter": 1.0, "walls": [[[0, 0], [10**400, 0]]]}, "walls[0][1]"),
-    "point far": ({"diameter": 1.0, "walls": [[[0, 0], [1e300, 0]]]}, "walls[0][1]"),
-    "zero-length wall": (
-        {"diameter": 1.0, "walls": [[[0, 0], [1, 0]], [[2, 2], [2, 2]]]},
-        "walls[1]",
-    ),
-    "zero-length 3-D wall": ({"diameter": 1.0, "walls": [[[2, 2, 1], [2, 2, 1]]]}, "walls[0]"),
-    "no diameter": ({"walls": GOOD["walls"]}, "'diameter'"),
-    "diameter NaN": ({"diameter": math.nan, "walls": GOOD["walls"]}, "'diameter'"),
-    "diameter inf": ({"diameter": math.inf, "walls": GOOD["walls"]}, "'diameter'"),
-    "diameter zero": ({"diameter": 0, "walls": GOOD["walls"]}, "'diameter'"),
-    "diameter negative": ({"diameter": -0.5, "walls": GOOD["walls"]}, "'diameter'"),
-    "diameter text": ({"diameter": "1.0", "walls": GOOD["walls"]}, "'diameter'"),
-    "diameter bool": ({"diameter": True, "walls": GOOD["walls"]}, "'diameter'"),
-    "diameter null": ({"diameter": None, "walls": GOOD["walls"]}, "'diameter'"),
-    "diameter huge int": ({"diameter": 10**400, "walls": GOOD["walls"]}, "'diameter'"),
-    "not an object": ([GOOD], "object"),
-}
-
-
-@pytest.mark.parametrize("case", sorted(BAD_SPACES))
-def test_bad_space_names_file_and_field(tmp_path: Path, case: str) -> None:
-    data, field = BAD_SPACES[case]
-    with pytest.raises(SpaceError) as exc:
-        Space.load(space_file(tmp_path, data))
-    short(exc, "bad_space.json", field)
-    with pytest.raises(SpaceError):
-        Space.from_dict(data)
 
 
 def test_3d_walls_load(tmp_path: Path) -> None:
     data = {"diameter": 1, "walls": [[[0, 0, 0], [1, 0, 0.5]], [[0, 1], [1, 1]]]}
-    s = Space.load(space_file(tmp_path, data, "three_d.json"))
+    s = Space.load(write(tmp_path, "three_d.json", json.dumps(data)))
     assert s.walls.shape == (2, 2, 3) and s.walls[0, 1, 2] == 0.5
 
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import torch
 
-from hintik.errors import HintikError, SpaceError
+from hintik.errors import SpaceError
 from hintik.geometry import cast_rays
 from hintik.space import Space, SpaceBatch, bundled_spaces, tube, turtle_centerline
 
@@ -218,70 +218,7 @@ def test_name_defaults_to_file_stem(tmp_path: Path) -> None:
     assert Space.load(p).name == "stemmed"
 
 
-BAD = {
-    "missing walls": ({"diameter": 1.0}, "walls"),
-    "empty walls": ({"diameter": 1.0, "walls": []}, "walls"),
-    "walls not a list": ({"diameter": 1.0, "walls": {"a": 1}}, "walls"),
-    "wall a triple": ({"diameter": 1.0, "walls": [[[0, 0], [1, 0], [2, 0]]]}, r"walls\[0\]"),
-    "point 1-D": ({"diameter": 1.0, "walls": [[[0, 0], [1, 0]], [[0], [1]]]}, r"walls\[1\]"),
-    "point 4-D": ({"diameter": 1.0, "walls": [[[0, 0, 0, 0], [1, 0, 0, 0]]]}, r"walls\[0\]"),
-    "point text": ({"diameter": 1.0, "walls": [[[0, "a"], [1, 0]]]}, r"walls\[0\]"),
-    "point bool": ({"diameter": 1.0, "walls": [[[0, True], [1, 0]]]}, r"walls\[0\]"),
-    "point nan": ({"diameter": 1.0, "walls": [[[0, float("nan")], [1, 0]]]}, r"walls\[0\]"),
-    "point inf": ({"diameter": 1.0, "walls": [[[0, 0], [float("inf"), 0]]]}, r"walls\[0\]"),
-    "zero length": ({"diameter": 1.0, "walls": [[[0, 0], [1, 0]], [[2, 2], [2, 2]]]},
-                    r"walls\[1\]"),
-    "missing diameter": ({"walls": [[[0, 0], [1, 0]]]}, "diameter"),
-    "diameter nan": ({"diameter": float("nan"), "walls": [[[0, 0], [1, 0]]]}, "diameter"),
-    "diameter inf": ({"diameter": float("inf"), "walls": [[[0, 0], [1, 0]]]}, "diameter"),
-    "diameter zero": ({"diameter": 0, "walls": [[[0, 0], [1, 0]]]}, "diameter"),
-    "diameter negative": ({"diameter": -1.0, "walls": [[[0, 0], [1, 0]]]}, "diameter"),
-    "diameter text": ({"diameter": "1", "walls": [[[0, 0], [1, 0]]]}, "diameter"),
-    "diameter bool": ({"diameter": True, "walls": [[[0, 0], [1, 0]]]}, "diameter"),
-    "not an object": ([1, 2, 3], "object"),
-    "name not text": ({"name": 3, "diameter": 1, "walls": [[[0, 0], [1, 0]]]}, "name"),
-    "bad centerline": ({"diameter": 1, "walls": [[[0, 0], [1, 0]]], "centerline": [[0, 0]]},
-                       "centerline"),
-}
-
-
-@pytest.mark.parametrize("case", sorted(BAD))
-def test_space_errors_name_field_and_file(case: str, tmp_path: Path) -> None:
-    data, field = BAD[case]
-    p = tmp_path / "bad_space.json"
-    p.write_text(json.dumps(data))  # NaN / Infinity are written as JSON's extension literals
-    with pytest.raises(SpaceError, match=field) as exc:
-        Space.load(p)
-    assert "bad_space.json" in str(exc.value)
-    with pytest.raises(SpaceError, match=field):
-        Space.from_dict(data)
-
-
-@pytest.mark.parametrize("text", ["{not json", "", "[1, 2", "{'single': 'quotes'}"])
-def test_space_error_not_json(text: str, tmp_path: Path) -> None:
-    p = tmp_path / "garbled.json"
-    p.write_text(text)
-    with pytest.raises(SpaceError, match="JSON") as exc:
-        Space.load(p)
-    assert "garbled.json" in str(exc.value)
-
-
-@pytest.mark.parametrize("text", ["42", '"walls"', "null"])
-def test_space_error_non_object_json(text: str, tmp_path: Path) -> None:
-    p = tmp_path / "scalar.json"
-    p.write_text(text)
-    with pytest.raises(SpaceError, match="object") as exc:
-        Space.load(p)
-    assert "scalar.json" in str(exc.value)
-
-
-def test_space_error_missing_and_unknown(tmp_path: Path) -> None:
-    with pytest.raises(SpaceError, match="nothere.json"):
-        Space.load(tmp_path / "nothere.json")
-    with pytest.raises(SpaceError, match="'no-such-space'") as exc:
-        Space.load("no-such-space")
-    assert "bundled" in str(exc.value)
-    assert issubclass(SpaceError, HintikError)
+# bad space files: the table of tests/cases.py, run by test_errors.py and test_cli.py
 
 
 # ---------------------------------------------------------------- depth
