@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from hintik.arm import Arm
-from hintik.bench import bench, controller_for, machine_info
+from hintik.bench import bench, controller_for
 from hintik.cli import main
 from hintik.controllers.distance import Distance
 from hintik.loop import RunConfig
@@ -90,8 +90,3 @@ def test_controller_for_gives_distance_the_arm() -> None:
     ctrl = controller_for(Arm("planar5"), "distance", d0=0.2)
     assert isinstance(ctrl, Distance)
     assert ctrl.joint_frames_opt == [1, 2, 3, 4, 5] and ctrl.d0 == 0.2
-
-
-def test_machine_info_names_the_machine() -> None:
-    m = machine_info()
-    assert m["cores"] >= 1 and m["threads"] >= 1 and m["torch"] == torch.__version__

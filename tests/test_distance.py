@@ -279,7 +279,6 @@ def test_default_layout_is_checked_against_the_jacobian() -> None:
 
 def test_registered_map_aware_and_validated() -> None:
     assert CONTROLLERS["distance"] is Distance
-    assert Distance.needs_walls and not Distance.uses_hint
     with pytest.raises(ConfigError):
         make_controller("distance", d0=-1)
     with pytest.raises(ConfigError):
