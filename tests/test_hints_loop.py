@@ -148,10 +148,12 @@ def test_projection_in_row_blocks_equals_one_block(monkeypatch) -> None:
     xy = np.concatenate([xy, b + s[:, None] * u])
     arcs = np.concatenate([arcs, arcs.max() + s])
     q = (p - off[:, None, :])[::97, :, :2].reshape(-1, 2).numpy()
-    d = np.linalg.norm(q[:, None, :] - xy[None, :, :], axis=-1)
-    np.testing.assert_allclose(blocked.dist[::97].reshape(-1).numpy(), d.min(1), atol=2e-4)
-    np.testing.assert_allclose(blocked.arc[::97].reshape(-1).numpy(), arcs[d.argmin(1)],
-                               atol=2e-3)
+    d_min, arc_min = np.empty(len(q)), np.empty(len(q))
+    for i in range(0, len(q), 8):  # a few points at a time: one (P, 180k) array is slow
+        d = np.hypot(q[i : i + 8, None, 0] - xy[None, :, 0], q[i : i + 8, None, 1] - xy[None, :, 1])
+        d_min[i : i + 8], arc_min[i : i + 8] = d.min(1), arcs[d.argmin(1)]
+    np.testing.assert_allclose(blocked.dist[::97].reshape(-1).numpy(), d_min, atol=2e-4)
+    np.testing.assert_allclose(blocked.arc[::97].reshape(-1).numpy(), arc_min, atol=2e-3)
 
 
 # ----------------------------------------------------------------- the path hint
@@ -281,8 +283,11 @@ def test_dead_end_stops_blocked_before_the_cap() -> None:
     assert 0.8 < ep.metrics.depth < 1.2
 
 
-@pytest.mark.parametrize("name", ["hint-nn", "nullspace", "distance"])
-def test_finished_rows_cut_out_equal_episodes_run_alone(name: str) -> None:
+# max_steps: enough for at least two cuts (episodes ending at three different steps);
+# the cap ends the rest (uncapped, these episodes end after 226-468 steps)
+@pytest.mark.parametrize(("name", "max_steps"), [("hint-nn", 300), ("nullspace", 300),
+                                                 ("distance", 400)])
+def test_finished_rows_cut_out_equal_episodes_run_alone(name: str, max_steps: int) -> None:
     """Episodes that finish at different steps are cut out of the batch (the controller's
     and the sensor's state with them), and only the episodes that replan scan; each
     episode still equals the same episode run alone (B = 1)."""
@@ -301,7 +306,7 @@ def test_finished_rows_cut_out_equal_episodes_run_alone(name: str) -> None:
     spaces = [Space.load(n) for n in names]
     th0 = np.radians(START_POSES["planar3"])
     # range noise: each episode's scans must follow its own seed and scan count
-    cfg = RunConfig(controller=name, max_steps=700, sensor=SensorConfig(noise_std=0.003))
+    cfg = RunConfig(controller=name, max_steps=max_steps, sensor=SensorConfig(noise_std=0.003))
     seeds = [3, 1, 4, 5]
     ctrl = Counting()
     if hasattr(ctrl, "use_arm"):

@@ -16,6 +16,12 @@ def test_readme_python_block_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
     assert blocks, "the README has a Python block"
     shutil.copytree(ROOT / "examples", tmp_path / "examples")
+    # the example sweep's 72 episodes, cut to a few steps each: its full size is the
+    # example's own business (test_sweep.py runs it at a tiny size too), not the README's
+    toml = tmp_path / "examples" / "sweep.toml"
+    text = toml.read_text()
+    assert "run.max_steps = 500" in text
+    toml.write_text(text.replace("run.max_steps = 500", "run.max_steps = 10"))
     monkeypatch.chdir(tmp_path)
     scope: dict = {}
     exec(compile(blocks[0], "README.md", "exec"), scope)  # noqa: S102 - our own README

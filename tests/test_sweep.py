@@ -316,6 +316,7 @@ def test_sweep_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> Non
 
 
 # ---------------------------------------------------------------- Ray
+@pytest.mark.slow  # starting Ray takes 20-60 s on two cores: `python -m pytest -m slow`
 def test_ray_backend_local_two_cpus(tmp_path: Path) -> None:
     ray = pytest.importorskip("ray")
     spec = parse_sweep(
