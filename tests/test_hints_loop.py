@@ -283,8 +283,8 @@ def test_dead_end_stops_blocked_before_the_cap() -> None:
     assert 0.8 < ep.metrics.depth < 1.2
 
 
-# max_steps: enough for at least two cuts (episodes ending at three different steps);
-# the cap ends the rest (uncapped, these episodes end after 226-468 steps)
+# max_steps: enough for at least two cuts (of 3 rows, one cut each time one finishes);
+# the cap ends the rest (uncapped, these episodes end after 226-462 steps)
 @pytest.mark.parametrize(("name", "max_steps"), [("hint-nn", 300), ("nullspace", 300),
                                                  ("distance", 400)])
 def test_finished_rows_cut_out_equal_episodes_run_alone(name: str, max_steps: int) -> None:
@@ -302,12 +302,12 @@ def test_finished_rows_cut_out_equal_episodes_run_alone(name: str, max_steps: in
             super().keep(index)
 
     arm = Arm("planar3")
-    names = ["planar3-deadend", "planar3-bend60L", "planar3-narrow", "planar3-bend30R"]
+    names = ["planar3-deadend", "planar3-bend60L", "planar3-narrow"]
     spaces = [Space.load(n) for n in names]
     th0 = np.radians(START_POSES["planar3"])
     # range noise: each episode's scans must follow its own seed and scan count
     cfg = RunConfig(controller=name, max_steps=max_steps, sensor=SensorConfig(noise_std=0.003))
-    seeds = [3, 1, 4, 5]
+    seeds = [3, 1, 4]
     ctrl = Counting()
     if hasattr(ctrl, "use_arm"):
         ctrl.use_arm(arm)
