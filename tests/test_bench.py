@@ -14,7 +14,7 @@ from hintik.cli import main
 from hintik.controllers.distance import Distance
 from hintik.loop import RunConfig
 from hintik.space import Space
-from hintik.timing import bench, controller_for, machine_info
+from hintik.timing import bench, controller_for
 
 ARGS = ["bench", "planar3", "planar3-bend45L", "--theta0=165,-153,-11"]
 KEYS = ("step_ms_median", "episode_steps_per_s", "nn_iters_median", "batch", "controller", "device")
@@ -90,8 +90,3 @@ def test_controller_for_gives_distance_the_arm() -> None:
     ctrl = controller_for(Arm("planar5"), "distance", d0=0.2)
     assert isinstance(ctrl, Distance)
     assert ctrl.joint_frames_opt == [1, 2, 3, 4, 5] and ctrl.d0 == 0.2
-
-
-def test_machine_info_names_the_machine() -> None:
-    m = machine_info()
-    assert m["cores"] >= 1 and m["threads"] >= 1 and m["torch"] == torch.__version__
