@@ -13,7 +13,7 @@ __all__ = ["add_parser"]
 
 
 def _cmd_reproduce(a: argparse.Namespace) -> int:
-    summary = reproduce(Path(a.out), quick=a.quick, progress=sys.stderr.isatty())
+    summary = reproduce(Path(a.out), quick=a.quick, progress=sys.stderr.isatty(), table=not a.json)
     print(json.dumps(summary) if a.json else f"wrote {a.out}/summary.json and figures")
     return 0
 
