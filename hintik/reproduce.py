@@ -61,7 +61,7 @@ def as_written_config() -> RunConfig:
 def _default_name(cfg: RunConfig) -> str:
     return (
         f"{cfg.controller}, {cfg.hint} hints, {cfg.planner.kind} planner, "
-        f"{'guard' if cfg.guard else 'no guard'}"
+        f"{'guard on' if cfg.guard else 'no guard'}"
     )
 
 
