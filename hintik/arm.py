@@ -55,7 +55,8 @@ def resolve_robot(robot: str | Path) -> Path:
     """A bundled robot's name or a path to a URDF file -> the file's path."""
     return resolve_file(robot, folder=_robots_dir(), suffix=".urdf", kind="URDF",
                         error=RobotError,
-                        unknown_hint=f"bundled robots: {short_list(bundled_robots())}")
+                        unknown_hint=f"bundled robots: {short_list(bundled_robots())}",
+                        choices=bundled_robots())
 
 
 #: numeric attributes of a joint's elements, with how many numbers each holds

@@ -7,7 +7,8 @@ where (file, field, joint) and, where there is a choice, the valid options.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import difflib
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 __all__ = [
@@ -19,6 +20,7 @@ __all__ = [
     "UnknownNameError",
     "OutputError",
     "short_list",
+    "did_you_mean",
     "shown",
     "one_line",
     "resolve_file",
@@ -41,6 +43,19 @@ def short_list(names: Iterable[object], limit: int = 8, more: str = "", width: i
     if len(kept) == len(shown):
         return ", ".join(shown)
     return f"{', '.join(kept)}, ... ({len(shown) - len(kept)} more{more})"
+
+
+def did_you_mean(name: object, choices: Iterable[object]) -> str:
+    """``" (did you mean 'x'?)"`` naming the choices closest to ``name`` (difflib), or ``""``."""
+    options = [str(c) for c in choices]
+    text = str(name)
+    close = [c for c in options if c.casefold() == text.casefold()]  # a slip of case
+    close = close or difflib.get_close_matches(text, options, n=2, cutoff=0.6)
+    if not close and len(text) >= 3:  # a part of a longer name ("bend45L")
+        close = sorted(c for c in options if text.casefold() in c.casefold())[:2]
+    if not close:
+        return ""
+    return f" (did you mean {' or '.join(repr(c) for c in close)}?)"
 
 
 class HintikError(Exception):
@@ -72,7 +87,7 @@ class UnknownNameError(ConfigError):
         self.choices = sorted(choices)
         shown = name if len(name) <= 30 else name[:27] + "..."
         super().__init__(
-            f"unknown {kind} {shown!r}; choose one of: "
+            f"unknown {kind} {shown!r}{did_you_mean(name, self.choices)}; choose one of: "
             f"{short_list(self.choices, 10, '; `hintik list` shows them', width=70)}"
         )
 
@@ -93,7 +108,8 @@ def one_line(exc: BaseException, limit: int = 300) -> str:
 
 
 def resolve_file(name: object, *, folder: Path, suffix: str, kind: str,
-                 error: type[HintikError], unknown_hint: str) -> Path:
+                 error: type[HintikError], unknown_hint: str,
+                 choices: Sequence[str] = ()) -> Path:
     """A bundled resource's name (``folder / name + suffix``) or a path -> the file's path.
 
     Args:
@@ -102,6 +118,7 @@ def resolve_file(name: object, *, folder: Path, suffix: str, kind: str,
         kind: a word for messages (``"URDF"``, ``"space"``).
         error: the :class:`HintikError` subclass to raise.
         unknown_hint: the end of the message for an unknown name (how to list the choices).
+        choices: the bundled names, for a "did you mean" of an unknown name.
     """
     if not isinstance(name, (str, Path)):
         raise error(f"a {kind} is a file path or a bundled name, not {type(name).__name__}")
@@ -119,4 +136,5 @@ def resolve_file(name: object, *, folder: Path, suffix: str, kind: str,
     candidate = folder / f"{name}{suffix}"
     if candidate.is_file():
         return candidate
-    raise error(f"unknown {kind} {shown(name, 40)!r}: not a file and not bundled; {unknown_hint}")
+    raise error(f"unknown {kind} {shown(name, 40)!r}{did_you_mean(name, choices)}: "
+                f"not a file and not bundled; {unknown_hint}")

@@ -3,11 +3,15 @@
 The JSON format (more keys may be present and are ignored)::
 
     {"name": "bend45", "diameter": 1.0, "walls": [[[x, y], [x, y]], ...],
-     "centerline": [[x, y], ...]}            # optional, written by the tube builder
+     "centerline": [[x, y], ...],            # optional, written by the tube builder
+     "start_poses": {"planar3": [165, -153, -11]}}   # optional, [deg] per robot
 
 Walls are segments in the x-y plane (a planar arm lives in z = 0); 3-D points
 are accepted and their z is kept. ``centerline`` is used only by the evaluation
 (depth along the tube); a controller never sees a ``Space``, only its sensor does.
+``start_poses`` suggests a start pose [deg] (metres for a prismatic joint) for the
+robots the space fits, by robot name (``hintik run`` uses it when ``--theta0`` is
+left out).
 """
 
 from __future__ import annotations
@@ -42,7 +46,8 @@ def resolve_space(space: str | Path) -> Path:
     return resolve_file(space, folder=_spaces_dir(), suffix=".json", kind="space",
                         error=SpaceError,
                         unknown_hint=f"`hintik list` shows the {len(bundled_spaces())} "
-                                     "bundled spaces")
+                                     "bundled spaces",
+                        choices=bundled_spaces())
 
 
 #: [m] coordinates beyond this are rejected: arithmetic on them would overflow
@@ -75,6 +80,28 @@ def _points(value: Any, where: str, what: str, min_points: int) -> np.ndarray:
     return out
 
 
+#: the keys a space file's fields come from (the others are kept in ``Space.extra``)
+_KEYS = ("name", "diameter", "walls", "centerline", "start_poses")
+
+
+def _start_poses(value: Any, where: str) -> dict[str, tuple[float, ...]]:
+    """The optional ``start_poses`` object: robot name -> a list of numbers [deg]."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise SpaceError(f"{where}: 'start_poses' must be an object {{robot: [deg, ...]}}, "
+                         f"got {shown(repr(value), 40)}")
+    out = {}
+    for robot, pose in value.items():
+        key = f"start_poses[{shown(repr(robot), 30)}]"
+        nums = [_number(v) for v in pose] if isinstance(pose, list) else []
+        if not nums or any(v is None or not math.isfinite(v) for v in nums):
+            raise SpaceError(f"{where}: {key} must be a non-empty list of finite numbers "
+                             f"[deg], got {shown(repr(pose), 40)}")
+        out[str(robot)] = tuple(float(v) for v in nums)  # type: ignore[arg-type]
+    return out
+
+
 @dataclass(frozen=True, eq=False)
 class Space:
     """An enclosed space known to the simulator and the evaluation, never to a controller.
@@ -85,6 +112,8 @@ class Space:
         walls: ``(W, 2, 3)`` [m] wall segments.
         centerline: ``(P, 3)`` [m] the tube's axis from its mouth, or ``None``.
         extra: the file's other keys, kept for round trips.
+        start_poses: suggested start poses by robot name, one value per joint
+            [deg; m for a prismatic joint], as the file writes them.
     """
 
     name: str
@@ -92,6 +121,7 @@ class Space:
     walls: np.ndarray
     centerline: np.ndarray | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    start_poses: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
     # -------------------------------------------------------------- I/O
     @classmethod
@@ -125,10 +155,10 @@ class Space:
         name = data.get("name", Path(where).stem)
         if not isinstance(name, str):
             raise SpaceError(f"{where}: 'name' must be a string")
-        extra = {
-            k: v for k, v in data.items() if k not in ("name", "diameter", "walls", "centerline")
-        }
-        return cls(name=name, diameter=d, walls=walls, centerline=centerline, extra=extra)
+        poses = _start_poses(data.get("start_poses"), where)
+        extra = {k: v for k, v in data.items() if k not in _KEYS}
+        return cls(name=name, diameter=d, walls=walls, centerline=centerline, extra=extra,
+                   start_poses=poses)
 
     @classmethod
     def load(cls, path: str | Path) -> Space:
@@ -164,6 +194,8 @@ class Space:
         }
         if self.centerline is not None:
             out["centerline"] = pts(self.centerline)
+        if self.start_poses:
+            out["start_poses"] = {k: list(v) for k, v in self.start_poses.items()}
         out.update(self.extra)
         return out
 
@@ -230,6 +262,7 @@ def tube(
     cap_end: bool = False,
     name: str = "tube",
     extra: dict[str, Any] | None = None,
+    start_poses: dict[str, Sequence[float]] | None = None,
 ) -> Space:
     """A tube of constant diameter around a centerline polyline, open at its first point.
 
@@ -242,6 +275,8 @@ def tube(
         centerline: ``(P, 2|3)`` [m] axis points from the mouth inward.
         diameter: [m].
         cap_end: close the far end with a wall (a dead end).
+        extra: more keys of the file.
+        start_poses: suggested start poses [deg] by robot name (``Space.start_poses``).
     """
     c = np.asarray(centerline, dtype=np.float64)
     if c.ndim != 2 or c.shape[0] < 2 or c.shape[1] not in (2, 3):
@@ -277,6 +312,8 @@ def tube(
         walls=np.stack(walls),
         centerline=c,
         extra=dict(extra or {}),
+        start_poses=_start_poses(
+            {k: list(v) for k, v in start_poses.items()} if start_poses else None, "tube"),
     )
 
 

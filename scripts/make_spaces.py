@@ -2,7 +2,8 @@
 
 Every tube's mouth is at the end-effector of its arm's start pose (the paper's
 start poses for planar3 and planar4, ours for planar5), its first leg runs along
-+x, and the rest of the tube is longer than the arm can reach. Run:
++x, and the rest of the tube is longer than the arm can reach. Each file suggests
+that start pose (``start_poses``, [deg]) for its robot. Run:
 
     python scripts/make_spaces.py
 """
@@ -64,6 +65,7 @@ def main() -> None:
                 cap_end=cap,
                 name=f"{robot}-{name}",
                 extra={"robot": robot, "suite": True},
+                start_poses={robot: START_POSES[robot]},
             )
             sp.save(OUT / f"{robot}-{name}.json")
     for name, (robot, moves, d) in PAPER.items():
@@ -72,6 +74,7 @@ def main() -> None:
             d,
             name=name,
             extra={"robot": robot, "paper": True},
+            start_poses={robot: START_POSES[robot]},
         )
         sp.save(OUT / f"{name}.json")
     print(json.dumps({"written": len(list(OUT.glob("*.json"))), "dir": str(OUT)}))

@@ -175,6 +175,12 @@ SPACE_CASES = [
                           ("huge int", 10**400)]),
     Case("name not text", {"name": 3, **GOOD_SPACE}, ("name",)),
     Case("centerline of one point", {**GOOD_SPACE, "centerline": [[0, 0]]}, ("centerline",)),
+    Case("start_poses a list", {**GOOD_SPACE, "start_poses": [[0, 0, 0]]}, ("'start_poses'",)),
+    *(Case(f"start pose {name}", {**GOOD_SPACE, "start_poses": {"planar3": pose}},
+           ("start_poses['planar3']", "[deg]"), cli=name == "text")
+      for name, pose in [("text", "165,-153,-11"), ("empty", []), ("null", None),
+                         ("a string in it", [165, "x", 0]), ("NaN", [math.nan, 0, 0]),
+                         ("bool", [True, 0, 0]), ("huge int", [10**400, 0, 0])]),
 ]
 
 

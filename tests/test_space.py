@@ -10,10 +10,12 @@ import json
 import math
 from pathlib import Path
 
+import independent
 import numpy as np
 import pytest
 import torch
 
+from hintik.arm import Arm
 from hintik.errors import SpaceError
 from hintik.geometry import cast_rays
 from hintik.space import Space, SpaceBatch, bundled_spaces, tube, turtle_centerline
@@ -280,3 +282,29 @@ def test_space_batch_shared_and_errors() -> None:
     assert sb.mask.all()
     with pytest.raises(SpaceError, match="2 spaces"):
         SpaceBatch.build([s, s], 3)
+
+
+# ---------------------------------------------------------------- start poses
+def test_start_poses_round_trip_and_unknown_robots(tmp_path: Path) -> None:
+    sp = tube([[0.0, 0.0], [2.0, 0.0]], 1.0, name="t",
+              start_poses={"planar3": [10, -20, 30], "my-arm": [1.5]})
+    assert sp.start_poses == {"planar3": (10.0, -20.0, 30.0), "my-arm": (1.5,)}
+    back = Space.load(sp.save(tmp_path / "t.json"))
+    assert back.start_poses == sp.start_poses and "start_poses" not in back.extra
+    assert Space.from_dict({"diameter": 1.0, "walls": sp.to_dict()["walls"]}).start_poses == {}
+
+
+def test_every_suggested_start_pose_is_free_and_within_limits() -> None:
+    """Each bundled space suggests a pose for its robot; the arm starts inside, off the walls."""
+    arms: dict[str, Arm] = {}
+    for name in bundled_spaces():
+        sp = Space.load(name)
+        assert sp.start_poses, name
+        for robot, pose in sp.start_poses.items():
+            arm = arms.setdefault(robot, Arm(robot))
+            th = torch.tensor(np.radians(pose), dtype=torch.float64)
+            lo, hi = arm.limits()
+            assert bool(((th >= lo) & (th <= hi)).all()), (name, robot)
+            joints = arm.fk(th[None])[0].numpy()
+            c = independent.pose_clearance(joints[None], sp.walls)[0]
+            assert c > 0.05 + independent.sample_slack(joints[None]), (name, robot, c)
