@@ -60,3 +60,8 @@ def __getattr__(name: str) -> Any:
 
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'hintik' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    # the lazy names too, so that dir(hintik) and tab completion show Arm, simulate, ...
+    return sorted({*globals(), *_LAZY})

@@ -8,6 +8,7 @@ subprocess to see what a user's terminal sees.
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import subprocess
@@ -18,7 +19,9 @@ import numpy as np
 import pytest
 from cases import ROBOT_PATHS, SPACE_CASES, SPACE_PATHS, URDF_CASES, Case, file_bytes, joint, robot
 
-from hintik.cli import main
+from hintik.cli import _parser, main
+from hintik.controllers import CONTROLLERS
+from hintik.hints import HINTS
 
 ROOT = Path(__file__).resolve().parent.parent
 START = "--theta0=165,-153,-11"  # planar3 at the mouth of the bundled tubes
@@ -161,7 +164,7 @@ def test_theta0_spaces_and_prismatic_metres(tmp_path: Path, capsys) -> None:
         ("--planner", "straight", ("unknown planner", "'straight'", "centered")),
         ("--device", "gpu9", ("--device", "'gpu9'")),
         ("--device", "cuda:7", ("--device", "'cuda:7'")),
-        ("--max-steps", "0", ("max_steps",)),
+        ("--max-steps", "0", ("--max-steps must be >= 1",)),
         ("--noise", "-1", ("noise",)),
         ("--depth", "nan", ("depth",)),
     ],
@@ -206,8 +209,9 @@ def test_plot_without_matplotlib(tmp_path: Path, capsys, monkeypatch) -> None:
     ("args", "needles"),
     [
         ((), ("required",)),
-        (("run",), ("required", "--theta0")),
-        (("run", "planar3", TUBE), ("--theta0",)),
+        (("run",), ("required", "robot", "space")),
+        # --theta0 may be left out where the space suggests a pose for the robot
+        (("run", "planar4", TUBE), ("--theta0 is needed", "only for planar3", "'planar4'")),
         (("run", "planar3", TUBE, "--theta0", "-165,153,11"), ("--theta0=-10,20,30",)),
         (("run", "planar3", TUBE, START, "--seed", "x"), ("--seed",)),
         (("run", "planar3", TUBE, START, "--seed", str(2**70)), ("--seed",)),
@@ -300,3 +304,52 @@ def test_subprocess_bad_input_exits_2_without_traceback(tmp_path: Path) -> None:
     assert "Traceback" not in p.stderr and "Warning" not in p.stderr
     assert p.stderr.startswith("hintik: error: ") and "nan.urdf" in p.stderr
     assert "'joint2'" in p.stderr and "origin" in p.stderr
+
+
+# ---------------------------------------------------------------- a newcomer's first commands
+def test_run_without_theta0_uses_the_space_s_start_pose(capsys) -> None:
+    rc, out, err = run_cli(capsys, "run", "planar3", TUBE, "--controller", "pinv",
+                           "--max-steps", "3", "--json")
+    assert rc == 0, err
+    assert json.loads(out.strip().splitlines()[-1])["steps"] <= 3
+    rc, out, err = run_cli(capsys, "list")
+    assert rc == 0 and "planar3 --theta0=165,-153,-11: " in out and TUBE in out
+    rc, out, _ = run_cli(capsys, "list", "--json")
+    assert json.loads(out)["start_poses"][TUBE] == {"planar3": [165.0, -153.0, -11.0]}
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (("run", "planar33", TUBE, START), ("did you mean 'planar3'",)),
+        (("run", "Planar3", TUBE, START), ("did you mean 'planar3'?",)),
+        (("run", "planar3", "planar3-bend45", START), ("did you mean", "'planar3-bend45L'")),
+        (("run", "planar3", TUBE, START, "--controller", "pinvv"),
+         ("--controller:", "did you mean 'pinv'")),
+        (("run", "planar3", TUBE, START, "--hint", "fuzy-paper"),
+         ("--hint:", "did you mean 'fuzzy-paper'")),
+        (("run", "planar3", TUBE, START, "--planner", "centred"), ("did you mean 'centered'",)),
+        (("run", "planar3", TUBE, START, "--noise", "-1"), ("--noise must be >= 0",)),
+        (("run", "planar3", TUBE, START, "--depth", "-2"), ("--depth must be positive",)),
+        (("sweep", "examples/sweep.toml", "--dry-run", "--batch-size", "0"),
+         ("--batch-size must be >= 1",)),
+    ],
+)
+def test_names_get_suggestions_and_errors_use_flag_names(capsys, args, needles) -> None:
+    rc, _, err = run_cli(capsys, *args)
+    assert_bad_input(rc, err, *needles)
+    assert "max_steps" not in err and "noise_std" not in err and "batch_size" not in err
+
+
+def test_every_option_has_help_and_run_help_lists_every_name(capsys) -> None:
+    sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for name in ("run", "bench", "sweep", "sweep-report", "list"):
+        for action in sub.choices[name]._actions:
+            assert action.help, f"hintik {name} {'/'.join(action.option_strings)} has no help"
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for n in (*HINTS, *CONTROLLERS, "bisector", "centered"):
+        assert n in text, n
+    for flag in ("--max-steps", "--device"):
+        assert flag in text

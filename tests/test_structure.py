@@ -102,3 +102,12 @@ def test_no_function_longer_than_the_bar():
                 if n > MAX_LINES:
                     long.append(f"{p.relative_to(PKG.parent)}:{node.lineno} {node.name} ({n})")
     assert long == []
+
+
+def test_dir_lists_the_lazily_loaded_names() -> None:
+    import hintik
+
+    names = dir(hintik)
+    for n in ("Arm", "simulate", "Space", "RunConfig", "sweep", "HintikError", "__version__"):
+        assert n in names, n
+    assert set(hintik.__all__) <= set(names)

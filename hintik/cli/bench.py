@@ -9,11 +9,13 @@ import numpy as np
 import torch
 
 from hintik.arm import Arm
-from hintik.cli.common import theta0
+from hintik.cli.common import option_help, suggested_theta0, theta0, with_flags
+from hintik.controllers import CONTROLLERS
 from hintik.errors import ConfigError
+from hintik.hints import HINTS
 from hintik.loop import RunConfig
 from hintik.machine import check_device
-from hintik.planner import PlannerConfig
+from hintik.planner import PLANNERS, PlannerConfig
 from hintik.space import Space
 from hintik.timing import DTYPES, BenchResult, bench
 
@@ -44,14 +46,15 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     check_device(a.device, types=("cpu", "cuda"))
     arm = Arm(a.robot)
     space = Space.load(a.space)
-    th = np.radians(theta0(a.theta0, arm.dof))
-    cfg = RunConfig(
+    text = a.theta0 if a.theta0 is not None else suggested_theta0(arm, space)
+    th = np.radians(theta0(text, arm.dof))
+    cfg = with_flags(lambda: RunConfig(
         controller=a.controller,
         hint=a.hint,
         seed=a.seed,
         planner=PlannerConfig(kind=a.planner),
         guard=not a.no_guard,
-    )
+    ), {"seed": "--seed"})
     res = bench(
         arm, space, th, cfg, batch=a.batch, steps=a.steps, device=a.device, dtype=DTYPES[a.dtype]
     )
@@ -64,14 +67,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="time the batched control loop")
     p.add_argument("robot", help="a bundled robot's name (planar3, ...) or a URDF file")
     p.add_argument("space", help="a bundled space's name or a space JSON file")
-    p.add_argument("--theta0", required=True, help="start pose, degrees: DEG,DEG,...")
-    p.add_argument("--controller", default="hint-nn")
-    p.add_argument("--hint", default="path", help="hint generator")
-    p.add_argument("--planner", default="centered", help="centered (default) or bisector")
+    p.add_argument("--theta0", default=None,
+                   help="start pose, degrees: DEG,DEG,...; default: the space's suggested pose")
+    p.add_argument("--controller", default="hint-nn",
+                   help=option_help("the controller", CONTROLLERS, "hint-nn"))
+    p.add_argument("--hint", default="path", help=option_help("the hint generator", HINTS, "path"))
+    p.add_argument("--planner", default="centered",
+                   help=option_help("the path planner", PLANNERS, "centered"))
     p.add_argument("--no-guard", action="store_true", help="run without the loop's guard")
     p.add_argument("--batch", type=int, default=1, help="episodes B in the batch")
     p.add_argument("--steps", type=int, default=100, help="control steps at most")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the network's initial weights")
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     p.add_argument("--dtype", default="float64", help="float64 (default) or float32")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads")

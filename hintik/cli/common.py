@@ -11,13 +11,22 @@ import math
 import os
 import re
 import sys
-from typing import NoReturn
+from collections.abc import Callable, Iterable, Mapping
+from typing import NoReturn, TypeVar
 
 import torch
 
-from hintik.errors import HintikError, PoseError, one_line
+from hintik.arm import Arm
+from hintik.errors import ConfigError, HintikError, PoseError, UnknownNameError, one_line
+from hintik.space import Space
 
-__all__ = ["Parser", "theta0", "dispatch"]
+__all__ = ["Parser", "theta0", "suggested_theta0", "option_help", "dispatch", "with_flags",
+           "NAME_FLAGS"]
+
+T = TypeVar("T")
+
+#: the flag that gives each kind of registered name (for the errors of unknown names)
+NAME_FLAGS = {"controller": "--controller", "hint generator": "--hint", "planner": "--planner"}
 
 
 class Parser(argparse.ArgumentParser):
@@ -51,6 +60,47 @@ def theta0(text: str, n: int) -> list[float]:
     if len(out) != n:
         raise PoseError(f"--theta0: expected {n} values [deg], one per joint, got {len(out)}")
     return out
+
+
+def option_help(what: str, choices: Iterable[str], default: str) -> str:
+    """An option's help naming every registered choice (from the registry, not by hand)."""
+    return f"{what}: {', '.join(sorted(choices))} (default: {default})"
+
+
+def suggested_theta0(arm: Arm, space: Space) -> str:
+    """The space's suggested start pose for ``arm`` as ``--theta0`` text [deg].
+
+    Raises :class:`PoseError` saying which robots the space has poses for.
+    """
+    pose = space.start_poses.get(arm.name)
+    if pose is not None:
+        return ",".join(repr(v) for v in pose)
+    has = (f"suggests start poses only for {', '.join(sorted(space.start_poses))}"
+           if space.start_poses else "suggests no start pose")
+    raise PoseError(f"--theta0 is needed: space {space.name!r} {has}, not for {arm.name!r}")
+
+
+def with_flags(build: Callable[[], T], flags: Mapping[str, str]) -> T:
+    """``build()``, its :class:`ConfigError` worded with the command's flag names.
+
+    ``flags`` maps a setting's name in the Python API (``max_steps``,
+    ``sensor.noise_std``) to its flag (``--max-steps``, ``--noise``): a message that
+    starts with the setting's name starts with the flag instead. An unknown name
+    (controller, hint, planner) gets its flag in front (:data:`NAME_FLAGS`).
+    """
+    try:
+        return build()
+    except UnknownNameError as exc:
+        flag = NAME_FLAGS.get(exc.kind)
+        if flag is None:
+            raise
+        raise ConfigError(f"{flag}: {exc}") from None
+    except ConfigError as exc:
+        msg = str(exc)
+        for name, flag in flags.items():
+            if msg.startswith(name) and msg[len(name):][:1] in (" ", ":", "="):
+                raise ConfigError(flag + msg[len(name):]) from None
+        raise
 
 
 def dispatch(args: argparse.Namespace) -> int:

@@ -46,5 +46,5 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--heatmap", action="append",
                    help="a heatmap for two parameters, P,P (repeatable; default: the first two)")
     r.add_argument("--dest", help="folder for the report (default: DIR/report)")
-    r.add_argument("--json", action="store_true")
+    r.add_argument("--json", action="store_true", help="print the report's files as one JSON line")
     r.set_defaults(func=_cmd_report)

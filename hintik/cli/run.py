@@ -13,13 +13,13 @@ import torch
 
 from hintik import loop
 from hintik.arm import Arm
-from hintik.cli.common import theta0
-from hintik.controllers import make_controller
+from hintik.cli.common import option_help, suggested_theta0, theta0, with_flags
+from hintik.controllers import CONTROLLERS, make_controller
 from hintik.errors import ConfigError, OutputError, PoseError, short_list
 from hintik.geometry import segment_distance
-from hintik.hints import make_hint
+from hintik.hints import HINTS, make_hint
 from hintik.machine import check_device
-from hintik.planner import PlannerConfig
+from hintik.planner import PLANNERS, PlannerConfig
 from hintik.plot import plot_episode, plot_hints
 from hintik.sensor import SensorConfig
 from hintik.space import Space
@@ -121,18 +121,28 @@ def _seed(text: str) -> int:
     return v
 
 
+#: the run's settings as the flags of ``hintik run`` name them (for its error messages)
+FLAGS = {"max_steps": "--max-steps", "sensor.noise_std": "--noise", "planner.depth": "--depth",
+         "seed": "--seed"}
+
+
 def _config(a: argparse.Namespace) -> loop.RunConfig:
     """The run's configuration; unknown controller or hint names raise here, before any work."""
-    make_controller(a.controller)
-    make_hint(a.hint)
-    return loop.RunConfig(
-        controller=a.controller,
-        hint=a.hint,
-        seed=a.seed,
-        max_steps=a.max_steps,
-        sensor=SensorConfig(noise_std=a.noise),
-        planner=PlannerConfig(kind=a.planner, depth=a.depth if a.depth is not None else math.inf),
-    )
+
+    def build() -> loop.RunConfig:
+        make_controller(a.controller)
+        make_hint(a.hint)
+        depth = a.depth if a.depth is not None else math.inf
+        return loop.RunConfig(
+            controller=a.controller,
+            hint=a.hint,
+            seed=a.seed,
+            max_steps=a.max_steps,
+            sensor=SensorConfig(noise_std=a.noise),
+            planner=PlannerConfig(kind=a.planner, depth=depth),
+        )
+
+    return with_flags(build, FLAGS)
 
 
 def _summary_line(s: dict) -> str:
@@ -155,7 +165,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
     check_device(a.device)
     arm = Arm(a.robot, end_link=a.end_link)
     space = Space.load(a.space)
-    th = _start_pose(a.theta0, arm)
+    th = _start_pose(a.theta0 if a.theta0 is not None else suggested_theta0(arm, space), arm)
     _check_start(arm, space, th)
     out = _writable(a.out, "--out", ".npz")
     plot = _writable(a.plot, "--plot")
@@ -181,17 +191,20 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r.add_argument("space", help="a bundled space's name or a space JSON file")
     r.add_argument(
         "--theta0",
-        required=True,
-        help="start pose, one value per joint: DEG,DEG,... (metres for prismatic joints)",
+        default=None,
+        help="start pose, one value per joint: DEG,DEG,... (metres for prismatic joints); "
+        "default: the space's suggested pose for the robot (`hintik list` shows them)",
     )
     r.add_argument("--end-link", help="the end link, where the chain branches (default: its leaf)")
-    r.add_argument(
-        "--controller", default="hint-nn", help="hint-nn (default); `hintik list` shows all"
-    )
-    r.add_argument("--hint", default="path", help="hint generator: path (default), fuzzy-tuned")
-    r.add_argument("--planner", default="centered", help="centered (default) or bisector")
-    r.add_argument("--seed", type=_seed, default=0, help="seed of the network's initial weights")
-    r.add_argument("--max-steps", type=int, default=2000)
+    r.add_argument("--controller", default="hint-nn",
+                   help=option_help("the controller", CONTROLLERS, "hint-nn"))
+    r.add_argument("--hint", default="path", help=option_help("the hint generator", HINTS, "path"))
+    r.add_argument("--planner", default="centered",
+                   help=option_help("the path planner", PLANNERS, "centered"))
+    r.add_argument("--seed", type=_seed, default=0,
+                   help="seed of the network's initial weights and the sensor noise (default: 0)")
+    r.add_argument("--max-steps", type=int, default=2000,
+                   help="control steps at most, the entrance included (default: 2000)")
     r.add_argument(
         "--depth",
         type=float,
@@ -199,7 +212,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="path length to travel [m] before 'reached' (default: as far as it can)",
     )
     r.add_argument("--noise", type=float, default=0.0, help="range noise std [m]")
-    r.add_argument("--device", default="cpu")
+    r.add_argument("--device", default="cpu",
+                   help="torch device of the rollout: cpu (default), cuda, cuda:N")
     r.add_argument("--out", help="write the result .npz here")
     r.add_argument("--plot", help="write a figure (PNG) here")
     r.add_argument("--plot-hints", help="write the hint generator's profiles theta_h (PNG) here")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from hintik.cli.common import with_flags
 from hintik.errors import ConfigError
 from hintik.sweeps import report, sweep
 
@@ -14,7 +15,7 @@ __all__ = ["add_parser"]
 def _cmd_sweep(a: argparse.Namespace) -> int:
     if a.out is None and not a.dry_run:
         raise ConfigError("sweep: --out DIR is needed (except with --dry-run)")
-    r = sweep(
+    r = with_flags(lambda: sweep(
         a.config,
         a.out,
         resume=a.resume,
@@ -23,7 +24,8 @@ def _cmd_sweep(a: argparse.Namespace) -> int:
         address=a.address,
         device=a.device,
         batch_size=a.batch_size,
-    )
+        progress=not a.quiet,
+    ), {"batch_size": "--batch-size"})
     rep = None
     if a.report and not a.dry_run:
         rep = report(a.out)
@@ -69,6 +71,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="Ray cluster to join (host:port or 'auto'); default: a local Ray")
     s.add_argument("--batch-size", type=int, default=None,
                    help="episodes per rollout at most (overrides the file's batch_size)")
+    s.add_argument("--quiet", action="store_true",
+                   help="no progress on stderr (default: a bar on a terminal, else a log line "
+                   "every 10 s)")
     s.add_argument("--report", action="store_true",
                    help="also write DIR/report/ (as hintik sweep-report)")
     s.set_defaults(func=_cmd_sweep)
