@@ -56,6 +56,7 @@ from hintik.planner import (
     psi_max,
     window,
 )
+from hintik.progress import Meter, step_hook
 from hintik.rollout import Outcomes, Recorder, Rollout
 from hintik.sensor import ExploringSensor, Scan
 from hintik.space import Space, SpaceBatch
@@ -603,6 +604,7 @@ def simulate(
     seeds: Any = None,
     on_step: Callable[[int], None] | None = None,
     inference: bool = True,
+    progress: bool = False,
 ) -> Rollout:
     """Run episodes of the closed loop.
 
@@ -622,14 +624,24 @@ def simulate(
             rollout (the controller's state, what a hook keeps) are then inference
             tensors: clone them outside to train on them, or pass ``False`` for a
             controller or hint generator that uses autograd inside its step.
+        progress: show the control steps on stderr, out of ``max_steps``: a bar on a
+            terminal, a log line every 10 s otherwise (the rollout ends early when every
+            episode has ended).
 
     Returns:
         A :class:`Rollout`.
     """
-    with torch.inference_mode(inference):
-        return _simulate(arm, space, theta0, config, batch=batch, controller=controller,
-                         hint=hint, device=device, dtype=dtype, check_start=check_start,
-                         seeds=seeds, on_step=on_step)
+    meter = Meter((config or RunConfig()).max_steps, "hintik simulate", "steps", True,
+                  short_note="every episode ended") if progress else None
+    hook = step_hook(meter, on_step) if meter is not None else on_step
+    try:
+        with torch.inference_mode(inference):
+            return _simulate(arm, space, theta0, config, batch=batch, controller=controller,
+                             hint=hint, device=device, dtype=dtype, check_start=check_start,
+                             seeds=seeds, on_step=hook)
+    finally:
+        if meter is not None:
+            meter.close()
 
 
 

@@ -88,7 +88,9 @@ def sweep(
             default: an already initialised Ray, else a local one on this machine's CPUs.
         device: torch device of the rollouts.
         batch_size: overrides the file's ``batch_size``.
-        progress: a progress bar on stderr; default: when stderr is a terminal.
+        progress: ``True``: a progress bar on stderr when it is a terminal, else a log
+            line every 10 s and one at the end (redirected to a file, in a notebook);
+            ``False``: nothing; ``None`` (default): a bar on a terminal, nothing otherwise.
 
     Raises:
         ConfigError: a bad sweep description; OutputError: ``out`` cannot be written.
