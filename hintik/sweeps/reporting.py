@@ -1,12 +1,17 @@
 """The report of a sweep folder (:func:`report`): a Markdown table per swept parameter
-and per heatmap pair, and their figures (matplotlib, when installed)."""
+and per heatmap pair, their figures (matplotlib, when installed) and notes.
+
+Controllers are not pooled (one series, one table block, one heatmap row per
+controller); rates and means carry 95 % intervals (:mod:`hintik.sweeps.intervals`);
+a parameter that does not apply to a controller is ``n/a``. What is computed is
+:mod:`hintik.sweeps.report_data`, the figures :mod:`hintik.sweeps.report_figures`.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import json
 import math
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,21 +20,14 @@ from typing import Any
 import numpy as np
 
 from hintik.errors import ConfigError, OutputError
-from hintik.sweeps.params import PARAMS, _number
-from hintik.sweeps.runner import INVALID_START
+from hintik.sweeps.params import PARAMS
+from hintik.sweeps.report_data import NA, bins, by_level, groups, label, stats
+from hintik.sweeps.report_figures import cell_figure, level_figure, pyplot
 from hintik.sweeps.store import MANIFEST, RESULTS, read_results
 
 __all__ = ["ReportResult", "report", "REPORT_DIR"]
 
 REPORT_DIR = "report"
-
-#: the two figures' panels per swept parameter: (statistic, y label)
-_PANELS = (("collision_rate", "collision rate"), ("depth_mean_m", "mean depth [m]"))
-#: the two heatmaps per pair: (statistic, title, colour map)
-_HEATMAPS = (
-    ("collision_rate", "collision rate", "Reds"),
-    ("depth_mean_m", "mean depth [m]", "viridis"),
-)
 
 
 @dataclass(frozen=True)
@@ -38,52 +36,6 @@ class ReportResult:
 
     markdown: Path
     figures: tuple[Path, ...]
-
-
-def _label(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:g}"
-    if isinstance(v, list):
-        return "[" + ", ".join(_label(x) for x in v) + "]"
-    return str(v)
-
-
-def _bins(values: list[Any], max_levels: int = 12) -> tuple[list[Any], list[Any]]:
-    """Per-row level and the ordered levels; many distinct numbers are put in 8 bins."""
-    uniq = {json.dumps(v) for v in values}
-    numeric = all(_number(v) for v in values)
-    if numeric and len(uniq) > max_levels:
-        edges = np.quantile(np.asarray(values, dtype=float), np.linspace(0, 1, 9))
-        edges = np.unique(edges)
-        idx = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, len(edges) - 2)
-        centers = [float(0.5 * (edges[i] + edges[i + 1])) for i in range(len(edges) - 1)]
-        return [centers[i] for i in idx], centers
-    if numeric:
-        levels = sorted({float(v) for v in values})
-        return [float(v) for v in values], levels
-    order: dict[str, Any] = {}
-    for v in values:
-        order.setdefault(_label(v), v)
-    return [_label(v) for v in values], list(order)
-
-
-def _stats(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    valid = [r for r in rows if r["status"] != INVALID_START]
-    n = len(valid)
-    coll = sum(bool(r["collided"]) for r in valid)
-    depth = [r["depth_m"] for r in valid if r["depth_m"] is not None]
-    clr = [r["min_clearance_m"] for r in valid if r["min_clearance_m"] is not None]
-    status: dict[str, int] = {}
-    for r in rows:
-        status[r["status"]] = status.get(r["status"], 0) + 1
-    return {
-        "episodes": len(rows),
-        "collision_rate": coll / n if n else math.nan,
-        "depth_mean_m": float(np.mean(depth)) if depth else math.nan,
-        "depth_max_m": float(np.max(depth)) if depth else math.nan,
-        "min_clearance_m": float(np.min(clr)) if clr else math.nan,
-        "status": status,
-    }
 
 
 def report(
@@ -96,9 +48,10 @@ def report(
     """Plots and a Markdown table of a sweep folder's results.
 
     For every swept parameter (the manifest's, seed excluded; or ``params``): collision
-    rate and mean depth against it; a heatmap of both for each pair in ``heatmaps``
-    (default: the first two swept parameters). Writes ``DIR/report/report.md`` and
-    ``DIR/report/*.png``.
+    rate, mean depth (and the network's iterations per step) against it, one series
+    per controller, with 95 % intervals; a heatmap of both for each pair in
+    ``heatmaps`` (default: the first two swept parameters), a row per controller; notes
+    on reading them. Writes ``DIR/report/report.md`` and ``DIR/report/*.png``.
     """
     d = Path(out)
     table = read_results(d)
@@ -122,19 +75,21 @@ def report(
 
     md = _summary(d, man, rows)
     figures: list[Path] = []
-    plt = _pyplot()
+    plt = pyplot()
     for k in swept:
-        levels, st = _by_level(rows, k)
-        md += _level_table(k, levels, st)
+        levels, per_group = by_level(rows, k)
+        md += _level_table(k, levels, per_group)
         if plt is not None:
-            figures.append(_level_figure(plt, k, levels, st, rdir))
+            figures.append(level_figure(plt, k, levels, per_group, rdir, f"{_safe(k)}.png"))
     for a, b in heatmaps:
         levels_a, levels_b, grids = _cells(rows, a, b)
         md += _cell_table(a, b, levels_a, levels_b, grids)
         if plt is not None:
-            figures.append(_cell_figure(plt, a, b, levels_a, levels_b, grids, rdir))
+            figures.append(cell_figure(plt, a, b, levels_a, levels_b, grids, rdir,
+                                       f"heatmap_{_safe(a)}_{_safe(b)}.png"))
     if plt is None:
         md += ["*No figures: matplotlib is not installed (pip install 'hintik[plot]').*", ""]
+    md += _notes(rows, swept)
     mdp = rdir / "report.md"
     try:
         mdp.write_text("\n".join(md))
@@ -178,167 +133,157 @@ def _swept(
     return swept
 
 
+def _ci(s: dict[str, Any], key: str, digits: int = 3, scale: float = 1.0) -> str:
+    """A statistic with its 95 % interval: ``0.417 [0.245, 0.612]`` (n/a where undefined)."""
+    v = s[key] * scale
+    if not math.isfinite(v):
+        return NA
+    lo, hi = (x * scale for x in s[f"{key}_ci"])
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return f"{v:.{digits}f}"
+    return f"{v:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def _num(v: float, fmt: str) -> str:
+    return format(v, fmt) if math.isfinite(v) else NA
+
+
 def _summary(d: Path, man: dict[str, Any], rows: list[dict[str, Any]]) -> list[str]:
-    """The report's title and its lines over every episode."""
+    """The report's title and its lines over every episode, and over each controller."""
     partial = not (d / RESULTS).is_file()
-    total = _stats(rows)
+    total = stats(rows)
     md = [f"# Sweep {man.get('name', d.name)}", ""]
     if partial:
         md += ["*Partial: the sweep has not finished (read from its chunks).*", ""]
     md += [
         f"{total['episodes']} episodes"
         + (f" of {man['episodes']}" if "episodes" in man else "")
-        + f"; collision rate {total['collision_rate']:.3f}, mean depth "
-        f"{total['depth_mean_m']:.3f} m, deepest {total['depth_max_m']:.3f} m, smallest "
-        f"clearance {total['min_clearance_m'] * 1e3:.1f} mm.",
+        + f"; smallest clearance {_num(total['min_clearance_m'] * 1e3, '.1f')} mm. "
+        "Brackets: 95 % confidence intervals (Wilson for collision rates, Student's t "
+        "for means).",
         "",
-        "Status: " + ", ".join(f"{k} {v}" for k, v in sorted(total["status"].items())) + ".",
-        "",
+        "| controller | episodes | collision rate | mean depth [m] | deepest [m] | status |",
+        "|---|---|---|---|---|---|",
     ]
-    return md
-
-
-def _by_level(rows: list[dict[str, Any]], k: str) -> tuple[list[Any], list[dict[str, Any]]]:
-    """The levels of parameter ``k`` and the statistics of the rows at each."""
-    level, levels = _bins([r[k] for r in rows])
-    by: dict[Any, list[dict[str, Any]]] = {lv: [] for lv in levels}
-    for r, lv in zip(rows, level, strict=True):
-        by[lv].append(r)
-    return levels, [_stats(by[lv]) for lv in levels]
-
-
-def _level_table(k: str, levels: list[Any], st: list[dict[str, Any]]) -> list[str]:
-    md = [
-        f"## {k}",
-        "",
-        f"| {k} | episodes | collision rate | mean depth [m] | max depth [m] "
-        "| min clearance [mm] | status |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for lv, s in zip(levels, st, strict=True):
-        md.append(
-            f"| {_label(lv)} | {s['episodes']} | {s['collision_rate']:.3f} | "
-            f"{s['depth_mean_m']:.3f} | {s['depth_max_m']:.3f} | "
-            f"{s['min_clearance_m'] * 1e3:.1f} | "
-            + ", ".join(f"{a} {b}" for a, b in sorted(s["status"].items()))
-            + " |"
-        )
+    for g, grows in groups(rows, "").items():
+        s = stats(grows)
+        md.append(f"| {g or 'all'} | {s['episodes']} | {_ci(s, 'collision_rate')} | "
+                  f"{_ci(s, 'depth_mean_m')} | {_num(s['depth_max_m'], '.3f')} | "
+                  f"{_status(s)} |")
     md.append("")
     return md
 
 
-def _level_figure(
-    plt: Any, k: str, levels: list[Any], st: list[dict[str, Any]], rdir: Path
-) -> Path:
-    """Collision rate and mean depth against parameter ``k``: ``rdir/<k>.png``."""
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
-    numeric = all(_number(lv) for lv in levels)
-    x = levels if numeric else list(range(len(levels)))
-    for ax, (key, ylabel) in zip(axes, _PANELS, strict=True):
-        y = [s[key] for s in st]
-        if numeric:
-            ax.plot(x, y, "o-")
-        else:
-            ax.bar(x, y)
-            ax.set_xticks(x, [str(lv) for lv in levels], rotation=20)
-        ax.set_xlabel(k)
-        ax.set_ylabel(ylabel)
-        ax.grid(alpha=0.3)
-    axes[0].set_ylim(-0.03, 1.03)
-    fig.tight_layout()
-    f = rdir / f"{_safe(k)}.png"
-    fig.savefig(f, dpi=110)
-    plt.close(fig)
-    return f
+def _status(s: dict[str, Any]) -> str:
+    return ", ".join(f"{a} {b}" for a, b in sorted(s["status"].items()))
+
+
+def _level_table(k: str, levels: list[Any],
+                 per_group: dict[str, list[dict[str, Any] | None]]) -> list[str]:
+    """The table of parameter ``k``: a row per (controller, level) with episodes."""
+    split = len(per_group) > 1
+    first = "| controller " if split else ""
+    md = [
+        f"## {k}",
+        "",
+        f"{first}| {k} | episodes | collision rate | mean depth [m] | max depth [m] "
+        "| min clearance [mm] | iterations per step | status |",
+        "|---" * (8 + split) + "|",
+    ]
+    for g, series in per_group.items():
+        for lv, s in zip(levels, series, strict=True):
+            if s is None:
+                continue
+            md.append(
+                (f"| {g} " if split else "")
+                + f"| {label(lv)} | {s['episodes']} | {_ci(s, 'collision_rate')} | "
+                f"{_ci(s, 'depth_mean_m')} | {_num(s['depth_max_m'], '.3f')} | "
+                f"{_num(s['min_clearance_m'] * 1e3, '.1f')} | {_ci(s, 'nn_iters', 1)} | "
+                f"{_status(s)} |"
+            )
+    md.append("")
+    return md
 
 
 def _cells(
     rows: list[dict[str, Any]], a: str, b: str
-) -> tuple[list[Any], list[Any], dict[str, np.ndarray]]:
-    """The levels of ``a`` and ``b`` and the statistics' grids (rows: b, columns: a)."""
-    la, levels_a = _bins([r[a] for r in rows])
-    lb, levels_b = _bins([r[b] for r in rows])
-    cells: dict[tuple[Any, Any], list[dict[str, Any]]] = {}
-    for r, va, vb in zip(rows, la, lb, strict=True):
-        cells.setdefault((va, vb), []).append(r)
-    grids = {
-        key: np.array(
-            [[_stats(cells.get((va, vb), []))[key] if (va, vb) in cells else math.nan
-              for va in levels_a] for vb in levels_b]
-        )
-        for key in ("collision_rate", "depth_mean_m")
-    }
-    return levels_a, levels_b, grids
+) -> tuple[list[Any], list[Any], dict[str, dict[str, np.ndarray]]]:
+    """The levels of ``a`` and ``b`` and, per controller, the statistics' grids
+    (rows: b, columns: a; one grid for all when ``a`` or ``b`` is the controller)."""
+    la, levels_a = bins([r[a] for r in rows])
+    lb, levels_b = bins([r[b] for r in rows])
+    at = {id(r): (va, vb) for r, va, vb in zip(rows, la, lb, strict=True)}
+    split = groups(rows, "controller" if "controller" in (a, b) else "")
+    out = {}
+    for g, grows in split.items():
+        cells: dict[tuple[Any, Any], list[dict[str, Any]]] = {}
+        for r in grows:
+            cells.setdefault(at[id(r)], []).append(r)
+        st = {key: stats(v) for key, v in cells.items()}
+        out[g] = {
+            key: np.array([[st[(va, vb)][key] if (va, vb) in st else
+                            (0 if key == "episodes" else math.nan)
+                            for va in levels_a] for vb in levels_b], dtype=float)
+            for key in ("collision_rate", "depth_mean_m", "episodes")
+        }
+    return levels_a, levels_b, out
 
 
-def _cell_table(
-    a: str, b: str, levels_a: list[Any], levels_b: list[Any], grids: dict[str, np.ndarray]
-) -> list[str]:
-    md = [f"## {a} x {b}: collision rate / mean depth [m]", ""]
-    md.append(f"| {b} \\ {a} | " + " | ".join(_label(v) for v in levels_a) + " |")
-    md.append("|---" * (len(levels_a) + 1) + "|")
-    for j, vb in enumerate(levels_b):
-        cells_md = [
-            f"{grids['collision_rate'][j, i]:.2f} / {grids['depth_mean_m'][j, i]:.2f}"
-            for i in range(len(levels_a))
-        ]
-        md.append(f"| {_label(vb)} | " + " | ".join(cells_md) + " |")
+def _cell_table(a: str, b: str, levels_a: list[Any], levels_b: list[Any],
+                grids: dict[str, dict[str, np.ndarray]]) -> list[str]:
+    md = []
+    for g, grid in grids.items():
+        md += [f"## {a} x {b}{': ' + g if g else ''}: collision rate / mean depth [m] "
+               "(episodes)", ""]
+        md.append(f"| {b} \\ {a} | " + " | ".join(label(v) for v in levels_a) + " |")
+        md.append("|---" * (len(levels_a) + 1) + "|")
+        for j, vb in enumerate(levels_b):
+            cells_md = [
+                f"{_num(grid['collision_rate'][j, i], '.2f')} / "
+                f"{_num(grid['depth_mean_m'][j, i], '.2f')} ({int(grid['episodes'][j, i])})"
+                for i in range(len(levels_a))
+            ]
+            md.append(f"| {label(vb)} | " + " | ".join(cells_md) + " |")
+        md.append("")
+    return md
+
+
+#: what the report says about a swept parameter of the network (the note's text)
+_NETWORK_NOTE = (
+    "**Why `{k}` hardly changes where `hint-nn` goes.** The default network is trained, "
+    "every control step, toward eq. (7)'s damped-pseudoinverse step with a normalised "
+    "(Levenberg-Marquardt) update, and iterates until its output equals that step to "
+    "0.1 mm (docs/network.md). It converges to the same joint step whatever `{k}` is, "
+    "so depth, clearance and collisions are (nearly) the same at every level; `{k}` "
+    "changes how many online iterations that takes (the column and panel *iterations "
+    "per step*), i.e. the cost of a step. The as-written `hint-nn-paper` (trained "
+    "through J^T with no reference output) is where `{k}` changes the motion itself."
+)
+
+
+def _notes(rows: list[dict[str, Any]], swept: Sequence[str]) -> list[str]:
+    """How to read the report: intervals, n/a, and why a network parameter does not
+    change the outcome of the default controller."""
+    md = ["## Notes", "",
+          "* Intervals are 95 %: Wilson score intervals for collision rates (not empty at "
+          "0 or 1), Student's t for means (none for a single episode).",
+          "* Controllers are not pooled: each has its own rows, series and heatmap row.",
+          "* *iterations per step*: the median number of online training iterations of "
+          "the network per control step, averaged over episodes (0 for closed-form "
+          "controllers)."]
+    controllers = {str(r.get("controller")) for r in rows}
+    na = [k for k in swept if any(r[k] is None for r in rows)]
+    if na:
+        md.append(f"* `n/a`: {', '.join(f'`{k}`' for k in na)} does not apply to some "
+                  "controllers (the network's settings, such as `eta`, to the closed-form ones, "
+                  "such as `pinv`); in the figures such a controller is "
+                  "a dotted line at its overall value, with its interval shaded.")
+    for k in swept:
+        if k in ("eta", "alpha") and "hint-nn" in controllers:
+            md += ["", _NETWORK_NOTE.format(k=k)]
     md.append("")
     return md
 
 
-def _cell_figure(
-    plt: Any,
-    a: str,
-    b: str,
-    levels_a: list[Any],
-    levels_b: list[Any],
-    grids: dict[str, np.ndarray],
-    rdir: Path,
-) -> Path:
-    """Heatmaps of collision rate and mean depth over ``a`` x ``b``."""
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, (key, title, cmap) in zip(axes, _HEATMAPS, strict=True):
-        g = grids[key]
-        kw = {"vmin": 0.0, "vmax": 1.0} if key == "collision_rate" else {}
-        im = ax.imshow(g, origin="lower", aspect="auto", cmap=cmap, **kw)
-        ax.set_xticks(range(len(levels_a)), [_label(v) for v in levels_a], rotation=30)
-        ax.set_yticks(range(len(levels_b)), [_label(v) for v in levels_b])
-        ax.set_xlabel(a)
-        ax.set_ylabel(b)
-        ax.set_title(title)
-        _annotate(ax, g, im, dark_high=key == "collision_rate")
-        fig.colorbar(im, ax=ax)
-    fig.tight_layout()
-    f = rdir / f"heatmap_{_safe(a)}_{_safe(b)}.png"
-    fig.savefig(f, dpi=110)
-    plt.close(fig)
-    return f
-
-
-def _annotate(ax: Any, g: np.ndarray, im: Any, *, dark_high: bool) -> None:
-    """Write each finite cell's value, white on the dark end of the colour map."""
-    lo, hi = im.get_clim()
-    for j in range(g.shape[0]):
-        for i in range(g.shape[1]):
-            if math.isfinite(g[j, i]):
-                dark = (g[j, i] - lo) / ((hi - lo) or 1.0)
-                dark = dark > 0.6 if dark_high else dark < 0.4
-                ax.text(i, j, f"{g[j, i]:.2f}", ha="center", va="center",
-                        fontsize=7, color="white" if dark else "black")
-
-
 def _safe(key: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in key)
-
-
-def _pyplot() -> Any:
-    try:
-        import matplotlib
-
-        if "matplotlib.pyplot" not in sys.modules:
-            matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ModuleNotFoundError:
-        return None
-    return plt
