@@ -29,8 +29,9 @@ The modules, in the order a sweep uses them: ``params`` (the :class:`Param` tabl
 ``spec`` (the sweep file), ``cache`` (arms and spaces built once), ``expansion``
 (episodes and their ids), ``batches`` (grouping, a batch's RunConfig), ``runner``
 (one batch -> rows), ``store`` (the parquet chunks, resume, ``results.parquet``),
-``progress`` (the bar), ``ray_backend``, ``driver`` (:func:`sweep`), ``reporting``
-(:func:`report`).
+``progress`` (the bar or log lines), ``ray_backend``, ``driver`` (:func:`sweep`),
+``reporting`` (:func:`report`) with ``report_data`` (levels, statistics, the split by
+controller), ``intervals`` (95 % confidence intervals) and ``report_figures``.
 """
 
 from __future__ import annotations
