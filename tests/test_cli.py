@@ -22,6 +22,7 @@ from cases import ROBOT_PATHS, SPACE_CASES, SPACE_PATHS, URDF_CASES, Case, file_
 from hintik.cli import _parser, main
 from hintik.controllers import CONTROLLERS
 from hintik.hints import HINTS
+from hintik.space import Space
 
 ROOT = Path(__file__).resolve().parent.parent
 START = "--theta0=165,-153,-11"  # planar3 at the mouth of the bundled tubes
@@ -353,3 +354,16 @@ def test_every_option_has_help_and_run_help_lists_every_name(capsys) -> None:
         assert n in text, n
     for flag in ("--max-steps", "--device"):
         assert flag in text
+
+
+@pytest.mark.parametrize(
+    ("pose", "needles"),
+    [([165, -153], ("3 joints", "got 2")), ([0, 0, 0], ("touches a wall",)),
+     ([400, 0, 0], ("outside its limits",))],
+)
+def test_a_suggested_start_pose_that_does_not_fit(tmp_path: Path, capsys, pose, needles) -> None:
+    data = json.loads(Space.load(TUBE).save(tmp_path / "t.json").read_text())
+    data["start_poses"] = {"planar3": pose}
+    space = write(tmp_path, "posed.json", json.dumps(data).encode())
+    rc, _, err = run_cli(capsys, "run", "planar3", space)
+    assert_bad_input(rc, err, "posed.json", "start_poses['planar3']", "--theta0", *needles)

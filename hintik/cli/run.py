@@ -74,6 +74,31 @@ def _check_start(arm: Arm, space: Space, theta: list[float]) -> None:
         )
 
 
+def _theta0(text: str | None, arm: Arm, space: Space, where: str) -> list[float]:
+    """``--theta0``, else the space's suggested pose, checked against the limits and walls.
+
+    A suggested pose that does not fit (its count, a limit, a wall) is the space
+    file's fault: the message names it (``where``: SPACE as given) and its key, and asks
+    for ``--theta0``.
+    """
+    if text is not None:
+        th = _start_pose(text, arm)
+        _check_start(arm, space, th)
+        return th
+    suggested = suggested_theta0(arm, space)
+    try:
+        th = _start_pose(suggested, arm)
+        _check_start(arm, space, th)
+    except PoseError as exc:
+        why = str(exc).removeprefix("--theta0: ")
+        why = why.replace("the start pose already", "already", 1)
+        sep = " " if why.startswith("already") else ": "
+        place = where if len(where) <= 60 else "..." + where[-57:]  # keep the file's name
+        raise PoseError(f"{place}: start_poses[{arm.name!r}]{sep}{why}; "
+                        "give --theta0") from None
+    return th
+
+
 def _writable(path: str | None, what: str, suffix: str | None = None) -> Path | None:
     """Check that ``path`` can be written, without leaving a file behind."""
     if path is None:
@@ -165,8 +190,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
     check_device(a.device)
     arm = Arm(a.robot, end_link=a.end_link)
     space = Space.load(a.space)
-    th = _start_pose(a.theta0 if a.theta0 is not None else suggested_theta0(arm, space), arm)
-    _check_start(arm, space, th)
+    th = _theta0(a.theta0, arm, space, a.space)
     out = _writable(a.out, "--out", ".npz")
     plot = _writable(a.plot, "--plot")
     hints_plot = _writable(a.plot_hints, "--plot-hints")
