@@ -313,6 +313,9 @@ def test_run_without_theta0_uses_the_space_s_start_pose(capsys) -> None:
                            "--max-steps", "3", "--json")
     assert rc == 0, err
     assert json.loads(out.strip().splitlines()[-1])["steps"] <= 3
+    rc, out, err = run_cli(capsys, "bench", "planar3", TUBE, "--controller", "pinv",
+                           "--batch", "2", "--steps", "2", "--json")
+    assert rc == 0, err
     rc, out, err = run_cli(capsys, "list")
     assert rc == 0 and "planar3 --theta0=165,-153,-11: " in out and TUBE in out
     rc, out, _ = run_cli(capsys, "list", "--json")
