@@ -347,7 +347,7 @@ def test_names_get_suggestions_and_errors_use_flag_names(capsys, args, needles) 
 
 def test_every_option_has_help_and_run_help_lists_every_name(capsys) -> None:
     sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
-    for name in ("run", "bench", "sweep", "sweep-report", "list"):
+    for name in sub.choices:
         for action in sub.choices[name]._actions:
             assert action.help, f"hintik {name} {'/'.join(action.option_strings)} has no help"
     with pytest.raises(SystemExit):

@@ -23,5 +23,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     q = sub.add_parser("reproduce", help="the paper's scenarios, with figures")
     q.add_argument("--out", required=True, help="output folder")
     q.add_argument("--quick", action="store_true", help="a faster, smaller example 3.2")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true",
+                   help="print summary.json as one JSON line (no table)")
     q.set_defaults(func=_cmd_reproduce)
