@@ -27,6 +27,8 @@ _LAZY = {
     "tube": "hintik.space",
     "turtle_centerline": "hintik.space",
     "simulate": "hintik.loop",
+    "OnlineIK": "hintik.online",
+    "measured_scan": "hintik.online",
     "RunConfig": "hintik.loop",
     "Rollout": "hintik.loop",
     "SensorConfig": "hintik.sensor",

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from hintik.arm import Kinematics
-from hintik.loop import Rows
+from hintik.online import Rows
 
 
 class Counter:
