@@ -51,8 +51,10 @@ def test_online_ik_with_its_own_scans_runs_the_simulated_episode():
     walls = np.asarray(space.walls)
     ik = OnlineIK(arm, cfg)
     th0 = torch.as_tensor(START)[None]
-    scan_of = lambda o, R: measured_scan(cfg.sensor, brute_ranges(cfg.sensor, o, R, walls),
-                                         o, R)  # noqa: E731
+
+    def scan_of(o, R):
+        return measured_scan(cfg.sensor, brute_ranges(cfg.sensor, o, R, walls), o, R)
+
     ik.reset(th0, space.diameter, scan_of(*ik.sensor_pose(th0)))
     thetas, scans = [th0[0]], 0
     for _ in range(cfg.max_steps):
