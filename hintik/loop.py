@@ -111,6 +111,7 @@ def _step(sim: Simulator, ik: OnlineIK, world: WorldState, rec: Recorder) -> Non
         else None
     theta = robot.theta
     cmd = ik.step(scan)
+    rec.robot_step_s.append(ik.last_step_s)
     clr, hit = evaluate_stage(sim, world, theta, cmd)
     ik.end(hit, COLLIDED)
     rec.record(world.rows, theta=robot.theta, joints=robot.kin.points, target=cmd.target,
@@ -307,6 +308,7 @@ def _simulate(
         length=outcomes.length, path_vertices=outcomes.vertices, path_count=outcomes.count,
         psi_e=outcomes.psi_e, travelled=outcomes.travelled, ended=outcomes.ended,
         hint_used=ik.hints is not None, wall_s=time.perf_counter() - t_start,
+        robot_step_s=np.asarray(rec.robot_step_s),
     )
 
 

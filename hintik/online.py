@@ -24,6 +24,7 @@ A cycle is, in order (each stage a function below, over one :class:`RobotState`)
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -492,6 +493,8 @@ class OnlineIK:
         self._fx: Setup | None = None
         self._state: RobotState | None = None
         self._wanted: torch.Tensor | None = None  # scan_wanted() until the state changes
+        #: [s] wall time of the last :meth:`step` (on a GPU, without waiting for the device)
+        self.last_step_s = math.nan
 
     # ---- what the robot asks and is told
 
@@ -569,6 +572,7 @@ class OnlineIK:
             scan: a scan of the episodes :meth:`scan_wanted` named, in their order.
             theta: ``(B, n)`` [rad] the measured joint angles, if not those commanded last.
         """
+        t0 = time.perf_counter()
         robot, fx = self.state, self._fx
         assert fx is not None
         if theta is not None:
@@ -579,7 +583,9 @@ class OnlineIK:
             if scan is None:
                 raise ConfigError("OnlineIK.step: episodes wait for a scan (scan_wanted())")
             plan_stage(fx, robot, scan, torch.nonzero(wanted).squeeze(1), self._heading)
-        return _cycle(fx, robot)
+        cmd = _cycle(fx, robot)
+        self.last_step_s = time.perf_counter() - t0
+        return cmd
 
 
 def _cycle(fx: Setup, robot: RobotState) -> Command:

@@ -3,7 +3,7 @@ the :class:`Rollout` they become (the simulator's side of Fig. 3)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -38,6 +38,9 @@ class Rollout:
         travelled: ``(B,)`` [m] path length tracked.
         ended: ``(B,)`` the row (time index) of the step each episode ended at; it ran
             (was computed) in steps ``0 .. ended - 1``; its later rows repeat row ``ended``.
+        robot_step_s: ``(T,)`` [s] the wall time of the robot side's cycle
+            (:meth:`hintik.online.OnlineIK.step`, the scan excluded) at each step, for the
+            whole batch; ``wall_s``: [s] the whole rollout.
     """
 
     arm: Arm
@@ -61,6 +64,7 @@ class Rollout:
     ended: np.ndarray
     hint_used: bool = True
     wall_s: float = 0.0
+    robot_step_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def batch(self) -> int:
@@ -165,6 +169,7 @@ class Recorder:
     def __init__(self) -> None:
         self._rows: list[torch.Tensor] = []
         self._values: dict[str, list[torch.Tensor]] = {k: [] for k in RECORDED}
+        self.robot_step_s: list[float] = []  # [s] the robot side's cycle, step by step
 
     @property
     def steps(self) -> int:

@@ -44,6 +44,9 @@ class BenchResult:
         batch: episodes B; steps: control steps run (<= steps_requested: the loop stops
             once every episode has ended).
         step_ms_median, step_ms_p90: [ms] wall time of one batched control step.
+        robot_step_ms_median: [ms] the robot side's cycle alone (:class:`hintik.OnlineIK`:
+            planning, hint, controller, guard; not the simulator's ray casting and
+            evaluation), median over the same steps.
         episode_steps_per_s: episode-steps of running episodes in the timed steps / their
             wall time (B x timed steps while no episode has ended).
         loop_s: [s] the timed steps' wall time; total_s: [s] the whole ``simulate`` call.
@@ -68,6 +71,7 @@ class BenchResult:
     steps_requested: int
     step_ms_median: float
     step_ms_p90: float
+    robot_step_ms_median: float
     episode_steps_per_s: float
     loop_s: float
     total_s: float
@@ -204,6 +208,8 @@ def bench(
         steps_requested=steps,
         step_ms_median=1e3 * med,
         step_ms_p90=1e3 * p90,
+        robot_step_ms_median=1e3 * float(np.median(r.robot_step_s[1:]))
+        if r.robot_step_s.size > 1 else math.nan,
         episode_steps_per_s=float(eps),
         loop_s=loop_s,
         total_s=total,

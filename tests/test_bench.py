@@ -33,7 +33,8 @@ def test_bench_json_is_the_last_stdout_line(controller: str, capsys) -> None:
     assert res["device"] == "cpu"
     assert res["steps"] == 4 and res["steps_requested"] == 4
     assert res["timing"] == "per_step"
-    for k in ("step_ms_median", "episode_steps_per_s", "jacobian_ms_median", "peak_mem_mb"):
+    for k in ("step_ms_median", "robot_step_ms_median", "episode_steps_per_s",
+              "jacobian_ms_median", "peak_mem_mb"):
         assert math.isfinite(res[k]) and res[k] > 0
     assert (res["nn_iters_median"] >= 1) == (controller == "hint-nn")
     for k in ("cpu", "cores", "torch", "threads"):

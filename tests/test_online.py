@@ -98,3 +98,10 @@ def test_a_wanted_scan_must_be_given_and_shaped_like_the_sensor():
     assert bool(ik.scan_wanted().any())
     with pytest.raises(ConfigError, match="scan"):
         ik.step()
+
+
+def test_the_rollout_times_the_robot_side_each_step():
+    arm = Arm("planar3")
+    r = simulate(arm, Space.load("planar3-bend45L"), START, RunConfig(max_steps=5))
+    assert r.robot_step_s.shape == (r.theta.shape[1] - 1,)
+    assert np.isfinite(r.robot_step_s).all() and (r.robot_step_s > 0).all()

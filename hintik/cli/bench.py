@@ -28,7 +28,8 @@ def _human(res: BenchResult) -> str:
     return (
         f"{res.robot} in {res.space}, {res.controller} ({res.hint} hint), B = {res.batch}, "
         f"{res.steps} steps on {res.device} ({res.dtype}): "
-        f"{res.step_ms_median:.2f} ms per step (median), "
+        f"{res.step_ms_median:.2f} ms per step (median; robot side "
+        f"{res.robot_step_ms_median:.2f} ms), "
         f"{res.episode_steps_per_s:.0f} episode-steps/s, "
         f"{res.nn_iters_median:g} iterations per step, "
         f"Jacobian call {res.jacobian_ms_median:.3f} ms; "
