@@ -157,17 +157,21 @@ def _load_urdf(data: bytes, where: str) -> Any:
         log.setLevel(level)
 
 
-def _tree(robot: Any, where: str) -> tuple[list[str], dict[str, Any], dict[str, list[Any]]]:
-    """The robot's link names, each link's parent joint and each link's child joints.
+def _tree(
+    robot: Any, where: str
+) -> tuple[list[str], dict[str, Any], dict[str, list[Any]], dict[str, list[Any]]]:
+    """The robot's link names, each link's parent joint, child joints and further parents.
 
-    Raises :class:`RobotError` for no links, a joint naming an undefined link, or a
-    link with two parent joints.
+    A link with two parent joints (a closed loop) keeps its first as its parent; the
+    others are returned by link, for the caller to refuse where they touch the chain.
+    Raises :class:`RobotError` for no links or a joint naming an undefined link.
     """
     links = [link.name for link in robot.links]
     if not links:
         raise RobotError(f"{where}: the URDF has no links")
     by_child: dict[str, Any] = {}  # yourdfpy Joint objects
     children: dict[str, list[Any]] = {name: [] for name in links}
+    extra: dict[str, list[Any]] = {}
     for j in robot.joints:
         for role, link in (("parent", j.parent), ("child", j.child)):
             if link not in children:
@@ -175,13 +179,21 @@ def _tree(robot: Any, where: str) -> tuple[list[str], dict[str, Any], dict[str, 
                     f"{where}: joint {j.name!r}: {role} link {link!r} is not defined"
                 )
         if j.child in by_child:
-            raise RobotError(
-                f"{where}: link {j.child!r} has two parent joints "
-                f"({by_child[j.child].name!r}, {j.name!r})"
-            )
-        by_child[j.child] = j
+            extra.setdefault(j.child, []).append(j)
+        else:
+            by_child[j.child] = j
         children[j.parent].append(j)
-    return links, by_child, children
+    return links, by_child, children, extra
+
+
+def _two_parents(link: str, by_child: dict[str, Any], extra: dict[str, list[Any]],
+                 where: str) -> RobotError:
+    """The error for ``link``, which has more than one parent joint (a closed loop)."""
+    names = short_list([by_child[link].name] + [j.name for j in extra[link]], 3)
+    return RobotError(
+        f"{where}: link {link!r} has two parent joints ({names}): a closed loop; "
+        f"hintik needs a serial chain"
+    )
 
 
 def _path_to(link: str, root: str, by_child: dict[str, Any]) -> list | None:
@@ -198,6 +210,37 @@ def _path_to(link: str, root: str, by_child: dict[str, Any]) -> list | None:
     return path[::-1]
 
 
+def _top(link: str, by_child: dict[str, Any], where: str) -> str:
+    """The topmost ancestor of ``link`` (itself when it has no parent joint)."""
+    seen = {link}
+    start = link
+    while link in by_child:
+        link = by_child[link].parent
+        if link in seen:
+            raise RobotError(f"{where}: the joints above link {start!r} form a loop")
+        seen.add(link)
+    return link
+
+
+def _leaves(links: list[str], by_child: dict[str, Any], children: dict[str, list[Any]],
+            root_link: str) -> tuple[list[str], list[str]]:
+    """The leaves below ``root_link``, and those that could end the chain.
+
+    The candidates have a movable joint above them and no mimic or unsupported one;
+    the one with most movable joints above it comes first.
+    """
+    leaves, ranked = [], []
+    for name in links:
+        path = None if children[name] or name == root_link else _path_to(name, root_link, by_child)
+        if not path:
+            continue
+        leaves.append(name)
+        movable = sum(j.type != "fixed" for j in path)
+        if movable and all(j.type in _SUPPORTED and j.mimic is None for j in path):
+            ranked.append((-movable, len(ranked), name))
+    return leaves, [name for *_, name in sorted(ranked)]
+
+
 def _ends(
     links: list[str],
     by_child: dict[str, Any],
@@ -206,8 +249,18 @@ def _ends(
     end_link: str | None,
     where: str,
 ) -> tuple[str, str]:
-    """The chain's root and end links: as given (checked), else the single root / leaf."""
-    if root_link is None:
+    """The chain's root and end links: as given (checked), else the single root / leaf.
+
+    With an end link and no root link, the root is the end link's topmost ancestor:
+    links and trees beside the chain do not count.
+    """
+    if end_link is not None and end_link not in children:
+        raise RobotError(
+            f"{where}: unknown end link {shown(end_link, 40)!r}; links: {short_list(links, 6)}"
+        )
+    if root_link is None and end_link is not None:
+        root_link = _top(end_link, by_child, where)
+    elif root_link is None:
         roots = [name for name in links if name not in by_child]
         if len(roots) != 1:
             raise RobotError(
@@ -221,42 +274,32 @@ def _ends(
             f"links: {short_list(links, 6)}"
         )
     if end_link is None:
-        leaves = [name for name in links if not children[name] and name != root_link]
-        reachable = [leaf for leaf in leaves if _path_to(leaf, root_link, by_child)]
-        if len(reachable) != 1:
+        leaves, candidates = _leaves(links, by_child, children, root_link)
+        if len(leaves) != 1:
+            shown_leaves = short_list(candidates or leaves, 4) or "none"
             raise RobotError(
-                f"{where}: the chain branches (leaves: {short_list(reachable, 4) or 'none'}); "
+                f"{where}: the chain branches (leaves: {shown_leaves}); "
                 f"name the end link (end_link=, --end-link)"
             )
-        end_link = reachable[0]
-    elif end_link not in children:
-        raise RobotError(
-            f"{where}: unknown end link {shown(end_link, 40)!r}; links: {short_list(links, 6)}"
-        )
+        end_link = leaves[0]
     return root_link, end_link
 
 
 def _chain_joints(
-    by_child: dict[str, Any], children: dict[str, list[Any]], root_link: str, end_link: str,
+    by_child: dict[str, Any], extra: dict[str, list[Any]], root_link: str, end_link: str,
     where: str,
 ) -> list[Any]:
-    """The joints from the root to the end link: an unbranched chain of supported joints."""
+    """The joints from the root to the end link, each supported and none a mimic.
+
+    Branches off the chain (fingers, tool and sensor frames, a ``world`` link) and
+    whatever joints they hold are ignored: they do not move the chain's frames.
+    """
     chain_joints = _path_to(end_link, root_link, by_child)
     if chain_joints is None:
         raise RobotError(f"{where}: end link {end_link!r} is not below root link {root_link!r}")
-    for j in chain_joints[:-1]:
-        if len(children[j.child]) > 1:
-            names = short_list([c.name for c in children[j.child]], 3)
-            raise RobotError(
-                f"{where}: the chain branches at link {j.child!r} "
-                f"(joints {names}) between {root_link!r} and {end_link!r}"
-            )
-    if root_link != end_link and len(children[root_link]) > 1:
-        names = short_list([c.name for c in children[root_link]], 3)
-        raise RobotError(
-            f"{where}: the chain branches at root link {root_link!r} (joints {names})"
-        )
     for j in chain_joints:
+        if j.child in extra:
+            raise _two_parents(j.child, by_child, extra, where)
         if j.type not in _SUPPORTED:
             raise RobotError(
                 f"{where}: joint {j.name!r} is {shown(j.type, 20)}; hintik supports "
@@ -265,7 +308,7 @@ def _chain_joints(
         if j.mimic is not None:
             raise RobotError(
                 f"{where}: joint {j.name!r} mimics {j.mimic.joint!r}; mimic "
-                f"joints are not supported"
+                f"joints are not supported on the chain {root_link!r} -> {end_link!r}"
             )
     return chain_joints
 
@@ -349,13 +392,19 @@ class Arm:
     Args:
         urdf: a path to a URDF file, the URDF text (``bytes``, or a ``str`` starting
             with ``<``), or a bundled robot's name.
-        end_link: the end link; by default the chain's single leaf.
-        root_link: the root link; by default the URDF's root.
+        end_link: the end link; by default the tree's single leaf.
+        root_link: the root link; by default the URDF's root (with ``end_link``, the
+            end link's topmost ancestor).
         dtype: dtype of the reference chain (float64 by default); calls follow their input's.
 
     Raises:
-        RobotError: unreadable or malformed URDF, a chain that branches between the root
-            and the end link, floating / planar / mimic joints, an unknown link, zero length.
+        RobotError: unreadable or malformed URDF, a tree with several leaves and no
+            ``end_link``, floating / planar / mimic joints or a closed loop on the chain,
+            an unknown link, an end link not below the root, zero length.
+
+    Branches off the chain from the root to the end link (fingers, tool, flange and
+    sensor frames, a ``world`` link above the base) are ignored, and so are the
+    joints on them, mimic and floating ones included.
     """
 
     def __init__(
@@ -404,9 +453,11 @@ class Arm:
         _check_xml(data, where)
         robot = _load_urdf(data, where).robot
         self.name: str = robot.name or Path(where).stem
-        links, by_child, children = _tree(robot, where)
+        links, by_child, children, extra = _tree(robot, where)
+        if extra and end_link is None:
+            raise _two_parents(next(iter(extra)), by_child, extra, where)
         root_link, end_link = _ends(links, by_child, children, root_link, end_link, where)
-        chain_joints = _chain_joints(by_child, children, root_link, end_link, where)
+        chain_joints = _chain_joints(by_child, extra, root_link, end_link, where)
         self.root_link: str = root_link
         self.end_link: str = end_link
         self._joints = chain_joints
@@ -577,6 +628,19 @@ class Arm:
         theta, chain = self._prep(theta)
         T = chain.forward_kinematics_tensor(theta)  # (F, B, 4, 4)
         return T[:, :, :3, 3].transpose(0, 1)
+
+    def transforms(self, theta: torch.Tensor) -> torch.Tensor:
+        """Pose of every frame along the chain.
+
+        Args:
+            theta: ``(B, n)`` [rad] joint angles (``(n,)`` is promoted to ``(1, n)``).
+
+        Returns:
+            ``(B, F, 4, 4)`` homogeneous transforms from each frame to the root link,
+            root first (frames as in :attr:`frame_names`).
+        """
+        theta, chain = self._prep(theta)
+        return chain.forward_kinematics_tensor(theta).transpose(0, 1)
 
     def kinematics(self, theta: torch.Tensor) -> Kinematics:
         """Frame positions, end-effector Jacobian and orientation from one FK pass.

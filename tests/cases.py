@@ -89,10 +89,19 @@ URDF_CASES = [
       (0.3, 0.5, 0.6, 0.95)),
     Case("root not robot", b'<link name="a"/>', ("<link>", "<robot>")),
     Case("branches", BRANCH, ("branches", "leaves: c, d", "end"), cli_needles=("--end-link",)),
-    Case("branches before the end link", BRANCH, ("branches", "'b'", "j2", "j3"),
-         {"end_link": "c"}),
-    Case("branches before the end link from the root", BRANCH, ("branches", "'b'"),
-         {"end_link": "c", "root_link": "a"}, cli=False),
+    # with an end link, branches off its chain are ignored (tests/test_arm.py); what
+    # lies on the chain still counts
+    Case("end link not below the root", CHAIN, ("'b'", "not below", "'c'"),
+         {"end_link": "b", "root_link": "c"}, cli=False),
+    Case("mimic on the chain, beside a branch", robot(
+        joint("j1", "a", "b"), joint("copy", "b", "c", extra='<mimic joint="j1" multiplier="1"/>'),
+        joint("j3", "b", "d")), ("'copy'", "mimic", "chain"), {"end_link": "c"}),
+    *(Case(f"{kind} on the chain, beside a branch", robot(
+        joint("j1", "a", "b"), joint("odd", "b", "c", kind), joint("j3", "b", "d")),
+        ("'odd'", kind), {"end_link": "c"}) for kind in ("floating", "planar")),
+    Case("closed loop on the chain", robot(joint("j1", "a", "b"), joint("j2", "b", "c"),
+                                           joint("j3", "a", "d"), joint("j4", "d", "c")),
+         ("'c'", "two parent joints", "j2", "j4", "loop"), {"end_link": "c"}),
     Case("branches, many leaves", MANY_LEAVES, ("branches", "more")),
     Case("unknown end link, many leaves", MANY_LEAVES, ("'nowhere'", "more"),
          {"end_link": "nowhere"}),

@@ -92,14 +92,13 @@ def test_end_link(tmp_path: Path, capsys) -> None:
     assert_bad_input(rc, err, "branches", "--end-link")
     rc, _, err = run_cli(capsys, "run", urdf, TUBE, START, "--end-link", "nowhere")
     assert_bad_input(rc, err, "'nowhere'", "end link")
-    rc, _, err = run_cli(capsys, "run", urdf, TUBE, START, "--end-link", "e")
-    assert_bad_input(rc, err, "branches at link 'd'")
-    rc, out, err = run_cli(
-        capsys, "run", urdf, "planar3-deadend", START, "--end-link", "d", "--controller", "dls",
-        "--max-steps", "3", "--json",
-    )  # fmt: skip
-    assert rc == 0, err
-    assert json.loads(out.strip().splitlines()[-1])["steps"] <= 3
+    for end in ("d", "e"):  # e: f2 (d -> f) branches off the chain, and is ignored
+        rc, out, err = run_cli(
+            capsys, "run", urdf, "planar3-deadend", START, "--end-link", end, "--controller",
+            "dls", "--max-steps", "3", "--json",
+        )  # fmt: skip
+        assert rc == 0, err
+        assert json.loads(out.strip().splitlines()[-1])["steps"] <= 3
 
 
 @pytest.mark.parametrize("case", [c.param for c in SPACE_CASES if c.cli])
