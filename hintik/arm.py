@@ -229,7 +229,8 @@ def _leaves(links: list[str], by_child: dict[str, Any], children: dict[str, list
     The candidates have a movable joint above them and no mimic or unsupported one;
     the one with most movable joints above it comes first.
     """
-    leaves, ranked = [], []
+    leaves: list[str] = []
+    ranked: list[tuple[int, int, str]] = []
     for name in links:
         path = None if children[name] or name == root_link else _path_to(name, root_link, by_child)
         if not path:
@@ -302,7 +303,8 @@ def _chain_joints(
             raise _two_parents(j.child, by_child, extra, where)
         if j.type not in _SUPPORTED:
             raise RobotError(
-                f"{where}: joint {j.name!r} is {shown(j.type, 20)}; hintik supports "
+                f"{where}: joint {j.name!r} on the chain {root_link!r} -> {end_link!r} is "
+                f"{shown(j.type, 20)}; hintik supports "
                 f"revolute, continuous, prismatic and fixed joints"
             )
         if j.mimic is not None:

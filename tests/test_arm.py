@@ -17,6 +17,7 @@ import torch
 from cases import joint, robot
 
 from hintik.arm import Arm, bundled_robots
+from hintik.errors import RobotError
 
 PLANAR = {"planar3": (3, 1.0), "planar4": (4, 1.0), "planar5": (5, 0.75)}
 BATCHES = (1, 3, 6, 7)
@@ -354,3 +355,53 @@ def test_branch_below_the_end_link_is_allowed() -> None:
     arm = Arm(urdf, end_link="c")
     assert arm.end_link == "c" and arm.dof == 2
     assert arm.frame_names == ["a", "b", "c"]
+
+
+def _mimic(name: str, parent: str, child: str, of: str) -> str:
+    return joint(name, parent, child, extra=f'<mimic joint="{of}" multiplier="1"/>')
+
+
+def test_branches_off_the_chain_are_ignored() -> None:
+    # a world link above the base, a sensor frame on b, fingers on c (one a mimic, one
+    # floating), a tool frame beyond: only a -> b -> c -> tool is the chain
+    plain = robot(joint("j1", "a", "b"), joint("j2", "b", "c"), joint("t", "c", "tool", "fixed"),
+                  links=("a", "b", "c", "tool"))
+    urdf = robot(
+        joint("w", "world", "a", "fixed"), joint("j1", "a", "b"),
+        joint("s", "b", "sensor", "fixed"), joint("j2", "b", "c"),
+        joint("f1", "c", "finger1", "prismatic"),
+        _mimic("f2", "c", "finger2", "f1"), joint("loose", "c", "thing", "floating"),
+        joint("t", "c", "tool", "fixed"), joint("t2", "tool", "tip", "planar"),
+        links=("world", "a", "b", "sensor", "c", "finger1", "finger2", "thing", "tool", "tip"),
+    )  # fmt: skip
+    arm = Arm(urdf, end_link="tool")
+    assert arm.root_link == "world" and arm.end_link == "tool"
+    assert arm.frame_names == ["world", "a", "b", "c", "tool"]
+    assert arm.joint_names == ["j1", "j2"]
+    ref = Arm(plain)
+    theta = torch.tensor([[0.3, -1.1], [2.0, 0.4]], dtype=torch.float64)
+    # the world joint adds one 1 m segment before a: same chain, shifted by it
+    np.testing.assert_allclose(arm.fk(theta)[:, 1:] - torch.tensor([1.0, 0, 0]), ref.fk(theta),
+                               atol=1e-15)
+    np.testing.assert_allclose(arm.jacobian(theta), ref.jacobian(theta), atol=1e-15)
+    # from a given root the world link is off the chain too
+    assert Arm(urdf, end_link="tool", root_link="a").frame_names == ["a", "b", "c", "tool"]
+
+
+def test_end_link_finds_its_root_beside_other_trees() -> None:
+    # a second tree (x -> y) and a closed loop beside the chain (e has parents c and d)
+    urdf = robot(joint("j1", "a", "b"), joint("j2", "b", "c"), joint("j3", "b", "d"),
+                 joint("j4", "c", "e"), joint("j5", "d", "e"), joint("k", "x", "y"),
+                 links=("a", "b", "c", "d", "e", "x", "y"))
+    arm = Arm(urdf, end_link="c")
+    assert arm.root_link == "a" and arm.frame_names == ["a", "b", "c"]
+    assert Arm(urdf, end_link="y").frame_names == ["x", "y"]
+
+
+def test_several_leaves_list_the_ones_that_can_end_the_chain() -> None:
+    # d: two joints, one a mimic; e: one joint; f: two; g: fixed only
+    urdf = robot(joint("j1", "a", "b"), _mimic("m", "b", "d", "j1"), joint("j2", "a", "e"),
+                 joint("j3", "b", "f"), joint("g0", "a", "g", "fixed"),
+                 links=("a", "b", "d", "e", "f", "g"))
+    with pytest.raises(RobotError, match=r"\(leaves: f, e\); name the end link"):
+        Arm(urdf)
