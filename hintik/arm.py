@@ -130,6 +130,10 @@ def _check_xml(data: bytes, where: str) -> None:
     if xml is None or not isinstance(xml.tag, str) or etree.QName(xml).localname != "robot":
         tag = "nothing" if xml is None else f"<{shown(xml.tag, 30)}>"
         raise RobotError(f"{where}: not a URDF (the root element is {tag}, not <robot>)")
+    if xml.get("name") is None:
+        raise RobotError(f"{where}: the <robot> has no name (line {xml.sourceline})")
+    if not any(_local(el) == "link" for el in xml):
+        raise RobotError(f"{where}: the URDF has no links")
     _check_elements(xml, where)
 
 

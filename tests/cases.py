@@ -88,6 +88,9 @@ URDF_CASES = [
     *(Case(f"truncated at {cut}", PLANAR3[: int(len(PLANAR3) * cut)], ()) for cut in
       (0.3, 0.5, 0.6, 0.95)),
     Case("root not robot", b'<link name="a"/>', ("<link>", "<robot>")),
+    # example-robot-data's ur3.urdf is such a file: a <robot> with a comment in it
+    Case("robot without a name", b'<robot><link name="a"/></robot>', ("<robot>", "no name")),
+    Case("no links", b'<robot name="x"><!-- nothing --></robot>', ("no links",)),
     Case("branches", BRANCH, ("branches", "leaves: c, d", "end"), cli_needles=("--end-link",)),
     # with an end link, branches off its chain are ignored (tests/test_arm.py); what
     # lies on the chain still counts
