@@ -1,8 +1,10 @@
 """Real vendor URDFs, unedited, against an independent reference.
 
 The files are example-robot-data's (Franka Panda, Universal Robots UR3/UR5/UR10,
-Kinova Jaco, UFactory xArm 7); the reference is pinocchio's own URDF parser and
-kinematics. Both come with the ``test`` extra; the tests skip where they are missing.
+Kinova Jaco, UFactory xArm 7) and, where pybullet is installed, pybullet_data's
+(KUKA iiwa, Panda, xArm 6); the reference is pinocchio's own URDF parser and
+kinematics (and pybullet's). example-robot-data and pin come with the ``test`` extra;
+the tests skip where they are missing.
 Every frame on the chain is compared, position and rotation, at random
 configurations within the limits; so is the end link's positional Jacobian.
 """
@@ -78,19 +80,12 @@ def _pin_frame(model, name: str) -> int:
     return fid
 
 
-@pytest.mark.parametrize(("file", "end", "dof", "frames"), VENDOR,
-                         ids=[f"{Path(f).stem}-{e}" for f, e, *_ in VENDOR])
-def test_vendor_chain_matches_pinocchio(file: str, end: str | None, dof: int, frames: int) -> None:
-    path = _robots() / file
-    arm = Arm(path, end_link=end)
-    assert (arm.dof, arm.n_frames) == (dof, frames)
-    if end is not None:
-        assert arm.end_link == end
+def _pinocchio_errors(path: Path, arm: Arm, seed: int) -> tuple[float, float, float]:
+    """Largest differences from pinocchio: frame positions [m], rotations, Jacobian [m/rad]."""
     model = pin.buildModelFromUrdf(str(path))
     data = model.createData()
     fids = [_pin_frame(model, name) for name in arm.frame_names]
-    root_inv = None
-    theta = _poses(arm, np.random.default_rng(sum(map(ord, file + str(end)))))
+    theta = _poses(arm, np.random.default_rng(seed))
     ours = arm.transforms(torch.from_numpy(theta)).numpy()  # (B, F, 4, 4)
     jac = arm.jacobian(torch.from_numpy(theta)).numpy()  # (B, 3, n)
     cols = [model.joints[model.getJointId(n)].idx_v for n in arm.joint_names]
@@ -104,9 +99,62 @@ def test_vendor_chain_matches_pinocchio(file: str, end: str | None, dof: int, fr
             pos_err = max(pos_err, float(np.abs(ours[b, f, :3, 3] - ref[:3, 3]).max()))
             rot_err = max(rot_err, float(np.abs(ours[b, f, :3, :3] - ref[:3, :3]).max()))
         J = pin.computeFrameJacobian(model, data, q, fids[-1], pin.LOCAL_WORLD_ALIGNED)
-        J_root = root_inv.rotation @ J[:3, cols]
-        jac_err = max(jac_err, float(np.abs(jac[b] - J_root).max()))
-    assert pos_err < TOL and rot_err < TOL and jac_err < TOL, (pos_err, rot_err, jac_err)
+        jac_err = max(jac_err, float(np.abs(jac[b] - root_inv.rotation @ J[:3, cols]).max()))
+    return pos_err, rot_err, jac_err
+
+
+@pytest.mark.parametrize(("file", "end", "dof", "frames"), VENDOR,
+                         ids=[f"{Path(f).stem}-{e}" for f, e, *_ in VENDOR])
+def test_vendor_chain_matches_pinocchio(file: str, end: str | None, dof: int, frames: int) -> None:
+    path = _robots() / file
+    arm = Arm(path, end_link=end)
+    assert (arm.dof, arm.n_frames) == (dof, frames)
+    if end is not None:
+        assert arm.end_link == end
+    errors = _pinocchio_errors(path, arm, seed=sum(map(ord, file + str(end))))
+    assert max(errors) < TOL, errors
+
+
+#: pybullet_data's files: file, end link, degrees of freedom
+PYBULLET = [
+    ("kuka_iiwa/model.urdf", None, 7),
+    ("franka_panda/panda.urdf", "panda_grasptarget", 7),
+    ("xarm/xarm6_robot.urdf", None, 6),
+]
+
+
+@pytest.mark.parametrize(("file", "end", "dof"), PYBULLET,
+                         ids=[Path(f).parent.name for f, *_ in PYBULLET])
+def test_pybullet_data_chain_matches_pinocchio_and_pybullet(file: str, end: str | None,
+                                                           dof: int) -> None:
+    """pybullet's own files, and its own kinematics as a second reference: its link
+    poses come back in single precision (measured: 5e-7 at most), hence its tolerance."""
+    pybullet = pytest.importorskip("pybullet")
+    pybullet_data = pytest.importorskip("pybullet_data")
+    path = Path(pybullet_data.getDataPath()) / file
+    arm = Arm(path, end_link=end)
+    assert arm.dof == dof
+    assert max(_pinocchio_errors(path, arm, seed=3)) < TOL
+    client = pybullet.connect(pybullet.DIRECT)
+    try:
+        body = pybullet.loadURDF(str(path), useFixedBase=True, physicsClientId=client)
+        info = [pybullet.getJointInfo(body, k, physicsClientId=client)
+                for k in range(pybullet.getNumJoints(body, physicsClientId=client))]
+        joint_ix = {i[1].decode(): k for k, i in enumerate(info)}
+        link_ix = {i[12].decode(): k for k, i in enumerate(info)}
+        theta = _poses(arm, np.random.default_rng(5))
+        ours = arm.transforms(torch.from_numpy(theta)).numpy()
+        for b, th in enumerate(theta):
+            for name, value in zip(arm.joint_names, th, strict=True):
+                pybullet.resetJointState(body, joint_ix[name], value, physicsClientId=client)
+            for f, name in enumerate(arm.frame_names[1:], start=1):
+                state = pybullet.getLinkState(body, link_ix[name], computeForwardKinematics=True,
+                                              physicsClientId=client)
+                rot = np.reshape(pybullet.getMatrixFromQuaternion(state[5]), (3, 3))
+                np.testing.assert_allclose(ours[b, f, :3, 3], state[4], atol=2e-6)
+                np.testing.assert_allclose(ours[b, f, :3, :3], rot, atol=2e-6)
+    finally:
+        pybullet.disconnect(client)
 
 
 def test_vendor_jacobian_matches_finite_differences() -> None:
