@@ -219,7 +219,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="start pose, one value per joint: DEG,DEG,... (metres for prismatic joints); "
         "default: the space's suggested pose for the robot (`hintik list` shows them)",
     )
-    r.add_argument("--end-link", help="the end link, where the chain branches (default: its leaf)")
+    r.add_argument("--end-link", help="the end link, where the URDF has several leaves (default: "
+                   "its single leaf); branches off the chain to it are ignored")
     r.add_argument("--controller", default="hint-nn",
                    help=option_help("the controller", CONTROLLERS, "hint-nn"))
     r.add_argument("--hint", default="path", help=option_help("the hint generator", HINTS, "path"))
