@@ -22,12 +22,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
 
 from hintik.errors import OutputError, SpaceError, resolve_file, shown
+from hintik.spaces.pipe import Pipe
 
 __all__ = ["Space", "SpaceBatch", "tube", "turtle_centerline", "bundled_spaces", "resolve_space"]
 
@@ -123,12 +124,21 @@ class Space:
     extra: dict[str, Any] = field(default_factory=dict)
     start_poses: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
+    #: a planar space (walls); a :class:`hintik.spaces.pipe.Pipe` has ``is_pipe = True``
+    is_pipe: ClassVar[bool] = False
+    kind: ClassVar[str] = "planar"
+
     # -------------------------------------------------------------- I/O
     @classmethod
-    def from_dict(cls, data: Any, where: str = "<space>") -> Space:
-        """Validate a decoded JSON object; raises :class:`SpaceError` naming the field."""
+    def from_dict(cls, data: Any, where: str = "<space>") -> Space | Pipe:
+        """Validate a decoded JSON object; raises :class:`SpaceError` naming the field.
+
+        An object with a ``pipe`` key is a round pipe: a :class:`Pipe` comes back.
+        """
         if not isinstance(data, dict):
             raise SpaceError(f"{where}: a space must be a JSON object")
+        if "pipe" in data:
+            return Pipe.from_dict(data, where)
         if "walls" not in data:
             raise SpaceError(f"{where}: missing field 'walls'")
         if "diameter" not in data:
@@ -161,8 +171,11 @@ class Space:
                    start_poses=poses)
 
     @classmethod
-    def load(cls, path: str | Path) -> Space:
-        """Load a space file, or a bundled space by name (``"bend45"``)."""
+    def load(cls, path: str | Path) -> Space | Pipe:
+        """Load a space file, or a bundled space by name (``"bend45"``).
+
+        A round pipe's file (a ``pipe`` key) gives a :class:`Pipe` (``is_pipe``).
+        """
         p = resolve_space(path)
         where = shown(p)
         try:

@@ -15,7 +15,7 @@ from hintik import loop
 from hintik.arm import Arm
 from hintik.cli.common import option_help, suggested_theta0, theta0, with_flags
 from hintik.controllers import CONTROLLERS, make_controller
-from hintik.errors import ConfigError, OutputError, PoseError, short_list
+from hintik.errors import ConfigError, OutputError, PoseError, SpaceError, short_list, shown
 from hintik.geometry import segment_distance
 from hintik.hints import HINTS, make_hint
 from hintik.machine import check_device
@@ -23,6 +23,7 @@ from hintik.planner import PLANNERS, PlannerConfig
 from hintik.plot import plot_episode, plot_hints
 from hintik.sensor import SensorConfig
 from hintik.space import Space
+from hintik.spaces.pipe import Pipe
 
 __all__ = ["add_parser"]
 
@@ -190,6 +191,9 @@ def _cmd_run(a: argparse.Namespace) -> int:
     check_device(a.device)
     arm = Arm(a.robot, end_link=a.end_link)
     space = Space.load(a.space)
+    if isinstance(space, Pipe):
+        raise SpaceError(f"{shown(a.space)}: a round pipe; `hintik run` simulates "
+                         "planar spaces only so far")
     th = _theta0(a.theta0, arm, space, a.space)
     out = _writable(a.out, "--out", ".npz")
     plot = _writable(a.plot, "--plot")
