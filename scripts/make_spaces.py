@@ -3,7 +3,12 @@
 Every tube's mouth is at the end-effector of its arm's start pose (the paper's
 start poses for planar3 and planar4, ours for planar5), its first leg runs along
 +x, and the rest of the tube is longer than the arm can reach. Each file suggests
-that start pose (``start_poses``, [deg]) for its robot. Run:
+that start pose (``start_poses``, [deg]) for its robot.
+
+The round pipes (``pipe_*``, issue 13) have their mouths in front of spatial7
+(base at the origin, reach 1.32 m) at ``PIPE_MOUTH``, their first leg along +x;
+they suggest no start pose yet (spatial arms in pipes are the next issue's work).
+Run:
 
     python scripts/make_spaces.py
 """
@@ -19,6 +24,7 @@ import torch
 from hintik.arm import Arm
 from hintik.scenarios import START_POSES
 from hintik.space import tube, turtle_centerline
+from hintik.spaces.pipe import pipe, pipe_from_turns
 
 OUT = Path(__file__).resolve().parent.parent / "hintik" / "data" / "spaces"
 
@@ -44,6 +50,34 @@ PAPER = {
     "space2": ("planar3", [(0, 0.5), (-40, 3.0)], 1.0),
     "space3": ("planar4", [(0, 0.6), (45, 3.0)], 1.0),
 }
+
+#: [m] the round pipes' mouth
+PIPE_MOUTH = (0.6, 0.0, 0.6)
+_HELIX = [("z", 0.0, 0.3)] + [("x", 30.0, 0.0), ("z", 35.0, 0.3)] * 7
+
+# name: (moves [(local axis, turn deg, length m)], diameter m); "z": in the base's
+# x-y plane, "y": out of it (a negative turn pitches up), "x": a roll
+PIPES = {
+    "pipe_bend30": ([("z", 0.0, 0.4), ("z", 30.0, 1.6)], 0.25),
+    "pipe_bend60": ([("z", 0.0, 0.4), ("z", 60.0, 1.6)], 0.25),
+    "pipe_bend90": ([("z", 0.0, 0.4), ("z", 90.0, 1.6)], 0.25),
+    "pipe_up45": ([("z", 0.0, 0.4), ("y", -45.0, 1.6)], 0.25),
+    "pipe_down90": ([("z", 0.0, 0.4), ("y", 90.0, 1.6)], 0.25),
+    "pipe_sbend": ([("z", 0.0, 0.35), ("z", 40.0, 0.4), ("z", -40.0, 1.4)], 0.25),
+    "pipe_sbend3d": ([("z", 0.0, 0.35), ("z", 40.0, 0.4), ("x", 90.0, 0.0),
+                      ("z", -50.0, 1.4)], 0.25),
+    "pipe_helix": (_HELIX, 0.25),
+    "pipe_deadend": ([("z", 0.0, 0.5)], 0.25),
+    "pipe_narrow": ([("z", 0.0, 0.4), ("y", -30.0, 1.6)], 0.15),
+}
+
+
+def write_pipes() -> None:
+    """The round pipes, and the issue's example elbow as it is written there."""
+    for name, (moves, d) in PIPES.items():
+        pipe_from_turns(PIPE_MOUTH, moves, d, name=name).save(OUT / f"{name}.json")
+    elbow = pipe([[0.65, 0, 0], [1.0, 0, 0], [1.6, 0, 1.04]], 0.25, name="pipe_elbow")
+    elbow.save(OUT / "pipe_elbow.json")
 
 
 def mouth(robot: str) -> np.ndarray:
@@ -77,6 +111,7 @@ def main() -> None:
             start_poses={robot: START_POSES[robot]},
         )
         sp.save(OUT / f"{name}.json")
+    write_pipes()
     print(json.dumps({"written": len(list(OUT.glob("*.json"))), "dir": str(OUT)}))
 
 

@@ -299,7 +299,9 @@ def test_every_suggested_start_pose_is_free_and_within_limits() -> None:
     arms: dict[str, Arm] = {}
     for name in bundled_spaces():
         sp = Space.load(name)
-        assert sp.start_poses, name
+        if sp.is_pipe:
+            continue  # round pipes suggest no start pose yet (spatial arms: the next issue)
+        assert isinstance(sp, Space) and sp.start_poses, name
         for robot, pose in sp.start_poses.items():
             arm = arms.setdefault(robot, Arm(robot))
             th = torch.tensor(np.radians(pose), dtype=torch.float64)
