@@ -1,0 +1,262 @@
+"""Round pipes (issue 13): the space, its file, analytic ray casting and clearance.
+
+References: a brute-force ray marcher over an independent numpy free-space test
+(tests/pipe_reference.py), and trimesh's own ray and closest-point queries on a
+mesh of the same pipe (a capsule, or a manifold union of capsules, with the mouth's
+half-ball cut off, plus a flat annulus for the bulkhead).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import hintik
+from hintik.errors import SpaceError
+from hintik.space import Space, bundled_spaces
+from hintik.spaces.pipe import Pipe, PipeBatch, pipe, pipe_from_turns, turns_centerline
+from hintik.spaces.pipe_geometry import (
+    cast_rays_pipe,
+    pipe_clearance,
+    pipe_free,
+    pipe_point_clearance,
+)
+from tests.pipe_reference import free, inside_points, march, random_centerline
+
+T = torch.float64
+
+
+def _t(a: np.ndarray) -> torch.Tensor:
+    return torch.as_tensor(np.asarray(a), dtype=T)
+
+
+def _unit(rng: np.random.Generator, n: int) -> np.ndarray:
+    d = rng.normal(size=(n, 3))
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _cast(o: np.ndarray, d: np.ndarray, c: np.ndarray, r: float, mr: float = 5.0) -> np.ndarray:
+    return cast_rays_pipe(_t(o[None]), _t(d[None]), _t(c[None]), None, r, mr)[0].numpy()
+
+
+# ---------------------------------------------------------------- the space and its file
+def test_issue_example_loads_as_a_pipe(tmp_path: Path) -> None:
+    p = tmp_path / "elbow.json"
+    p.write_text(json.dumps({"name": "elbow", "diameter": 0.25,
+                             "pipe": {"centerline": [[0.65, 0, 0], [1.0, 0, 0], [1.6, 0, 1.04]]}}))
+    sp = Space.load(p)
+    assert isinstance(sp, Pipe) and sp.is_pipe and sp.kind == "pipe"
+    assert not Space.load("space1").is_pipe and Space.load("space1").kind == "planar"
+    assert sp.name == "elbow" and sp.radius == 0.125
+    np.testing.assert_array_equal(sp.mouth, [0.65, 0, 0])
+    np.testing.assert_allclose(sp.axis, [1, 0, 0])
+    back = Space.load(sp.save(tmp_path / "again.json"))
+    assert isinstance(back, Pipe)
+    np.testing.assert_array_equal(back.centerline, sp.centerline)
+    assert back.to_dict() == sp.to_dict()
+
+
+@pytest.mark.parametrize("data, field", [
+    ({"pipe": {"centerline": [[0, 0, 0], [1, 0, 0]]}}, "'diameter'"),
+    ({"diameter": -1, "pipe": {"centerline": [[0, 0, 0], [1, 0, 0]]}}, "'diameter'"),
+    ({"diameter": 0.2, "pipe": [[0, 0, 0], [1, 0, 0]]}, "'pipe'"),
+    ({"diameter": 0.2, "pipe": {}}, "'pipe.centerline'"),
+    ({"diameter": 0.2, "pipe": {"centerline": [[0, 0, 0]]}}, "'pipe.centerline'"),
+    ({"diameter": 0.2, "pipe": {"centerline": [[0, 0, 0], [1, 0]]}}, r"pipe.centerline\[1\]"),
+    ({"diameter": 0.2, "pipe": {"centerline": [[0, 0, 0], [1, 0, "x"]]}}, r"pipe.centerline\[1\]"),
+    ({"diameter": 0.2, "pipe": {"centerline": [[0, 0, 0], [0, 0, 0]]}}, "zero-length"),
+    ({"diameter": 0.2, "name": 3, "pipe": {"centerline": [[0, 0, 0], [1, 0, 0]]}}, "'name'"),
+])
+def test_bad_pipe_files_name_the_file_and_the_field(tmp_path: Path, data: dict, field: str) -> None:
+    p = tmp_path / "bad.json"
+    p.write_text(json.dumps(data))
+    with pytest.raises(SpaceError, match=field) as exc:
+        Space.load(p)
+    msg = str(exc.value)
+    assert msg.startswith(str(p)) and "\n" not in msg
+
+
+def test_builders_and_turns() -> None:
+    c = turns_centerline([0, 0, 0], [("z", 0, 1.0), ("y", -60, 1.0), ("x", 90, 0), ("y", 30, 0.5)])
+    assert c.shape == (4, 3)
+    e = np.diff(c, axis=0)
+    e /= np.linalg.norm(e, axis=1, keepdims=True)
+    np.testing.assert_allclose(e[1], [0.5, 0, np.sqrt(3) / 2], atol=1e-15)  # pitched up 60 deg
+    assert np.degrees(np.arccos(e[1] @ e[2])) == pytest.approx(30)
+    assert abs(np.cross(e[0], e[1]) @ e[2]) > 0.1  # the roll took the last bend out of plane
+    sp = pipe_from_turns([1, 2, 3], [("z", 0, 1.0), ("z", 45, 1.0)], 0.3, name="t")
+    assert isinstance(sp, Pipe) and sp.name == "t" and sp.length() == pytest.approx(2.0)
+    assert hintik.pipe is pipe and hintik.Pipe is Pipe
+    with pytest.raises(SpaceError, match="zero-length"):
+        pipe([[0, 0, 0], [0, 0, 0]], 0.2)
+    with pytest.raises(SpaceError, match="axis"):
+        turns_centerline([0, 0, 0], [("w", 10, 1.0)])
+
+
+def test_bundled_pipes_load_by_name_and_are_listed() -> None:
+    names = [n for n in bundled_spaces() if isinstance(Space.load(n), Pipe)]
+    assert len(names) >= 6
+    for n in names:
+        sp = Space.load(n)
+        assert isinstance(sp, Pipe) and sp.name == n and sp.diameter > 0
+
+
+# ---------------------------------------------------------------- ray casting
+def test_rays_match_a_brute_force_marcher_on_random_pipes() -> None:
+    """Random 3-D bends, origins inside and on the arm's side, random directions: 1e-6 m."""
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for trial in range(40):
+        c = random_centerline(rng, int(rng.integers(1, 5)))
+        r = float(rng.uniform(0.08, 0.25))
+        d = _unit(rng, 12)
+        o = inside_points(rng, c, r, 1)[0]
+        if trial % 4 == 0:  # before the bulkhead, looking into it
+            u = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+            o = c[0] - u * rng.uniform(0.01, 0.3) + rng.normal(size=3) * 0.05
+            d = d + 2 * u
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+        got = _cast(o, d, c, r)
+        ref = np.array([march(o, di, c, r, 5.0) for di in d])
+        worst = max(worst, float(np.abs(got - ref).max()))
+    assert worst < 1e-6
+
+
+def test_batched_rays_equal_one_pipe_at_a_time() -> None:
+    """Pipes of different segment counts padded in one batch; arm-side rays that never cross."""
+    rng = np.random.default_rng(3)
+    pipes = [pipe(random_centerline(rng, k), float(rng.uniform(0.1, 0.2))) for k in (1, 3, 5)]
+    pb = PipeBatch.build(pipes, 3)
+    assert pb.centerline.shape == (3, 6, 3) and pb.mask.sum(-1).tolist() == [1, 3, 5]
+    o = np.stack([inside_points(rng, p.centerline, p.radius, 1)[0] for p in pipes])
+    o[0] = pipes[0].mouth - 0.2 * pipes[0].axis
+    d = np.stack([_unit(rng, 32) for _ in pipes])
+    d[0, 0] = -pipes[0].axis
+    got = cast_rays_pipe(_t(o), _t(d), pb.centerline, pb.mask, pb.radius, _t([3.0, 4.0, 5.0]))
+    for b, p in enumerate(pipes):
+        one = _cast(o[b], d[b], p.centerline, p.radius, [3.0, 4.0, 5.0][b])
+        np.testing.assert_array_equal(got[b].numpy(), one)
+    assert got[0, 0] == 3.0  # away from the bulkhead: free up to the range
+
+
+def _annulus(r: float, R: float, n: int = 256):
+    import trimesh
+
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.stack([np.cos(a), np.sin(a), 0 * a], 1)
+    v = np.concatenate([r * ring, R * ring])
+    i = np.arange(n)
+    j = (i + 1) % n
+    f = np.concatenate([np.stack([i, j, n + i], 1), np.stack([j, n + j, n + i], 1)])
+    return trimesh.Trimesh(v, f, process=False)
+
+
+def _pipe_mesh(c: np.ndarray, r: float):
+    """The pipe's walls as triangles: the capsules' union, the mouth's half-ball cut, a bulkhead."""
+    trimesh = pytest.importorskip("trimesh")
+    from trimesh.geometry import align_vectors
+
+    caps = []
+    for a, b in zip(c[:-1], c[1:], strict=True):
+        L = float(np.linalg.norm(b - a))
+        m = trimesh.creation.capsule(height=L, radius=r, count=[192, 96])
+        m.apply_translation([0, 0, L / 2])
+        m.apply_transform(align_vectors([0, 0, 1], (b - a) / L))
+        m.apply_translation(a)
+        caps.append(m)
+    solid = caps[0] if len(caps) == 1 else trimesh.boolean.union(caps, engine="manifold")
+    u = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+    s = (solid.vertices[solid.faces] - c[0]) @ u
+    solid.update_faces(~(s < -1e-9).any(1))
+    wall = _annulus(r, 50 * r)
+    wall.apply_transform(align_vectors([0, 0, 1], u))
+    wall.apply_translation(c[0])
+    return trimesh.util.concatenate([solid, wall])
+
+
+#: the mesh's faceting (192 around, 96 along a half-ball): ~r (1 - cos(pi / 96)) ~ 1e-4 m
+_FACETS = 4e-4
+
+
+@pytest.mark.parametrize("moves", [[("z", 0, 1.2)], [("z", 0, 0.8), ("y", 50, 0.9)]],
+                         ids=["straight", "bend50"])
+def test_rays_match_trimesh_on_a_mesh_of_the_pipe(moves: list) -> None:
+    pytest.importorskip("trimesh")
+    from trimesh.ray.ray_triangle import RayMeshIntersector
+
+    r = 0.15
+    c = turns_centerline([0.3, -0.1, 0.2], moves)
+    mesh = _pipe_mesh(c, r)
+    rng = np.random.default_rng(5)
+    u = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+    origins = [inside_points(rng, c, r, 1)[0], c[0] - 0.3 * u + 0.05 * rng.normal(size=3)]
+    for o in origins:
+        d = _unit(rng, 300)
+        loc, ray, _ = RayMeshIntersector(mesh).intersects_location(
+            np.repeat(o[None], len(d), 0), d, multiple_hits=False)
+        ref = np.full(len(d), np.inf)
+        ref[ray] = np.linalg.norm(loc - o, axis=1)
+        got = _cast(o, d, c, r, np.inf)
+        far = ref > 40 * r  # past the bulkhead mesh's edge (the plane is infinite)
+        assert np.array_equal(np.isfinite(got[~far]), np.isfinite(ref[~far]))
+        hit = np.isfinite(ref) & ~far
+        assert hit.sum() > 100
+        # faceting: an inscribed mesh is hit a little early, more so at grazing incidence
+        assert np.abs(got[hit] - ref[hit]).max() < _FACETS * max(1.0, float(ref[hit].max()) / r)
+        assert np.median(np.abs(got[hit] - ref[hit])) < _FACETS / 4
+
+
+# ---------------------------------------------------------------- free space and clearance
+def test_free_space_matches_the_reference_test() -> None:
+    rng = np.random.default_rng(7)
+    c = random_centerline(rng, 4)
+    x = c.mean(0) + rng.normal(size=(4000, 3)) * 0.6
+    got = pipe_free(_t(x[None]), _t(c[None]), None, 0.2)[0].numpy()
+    assert np.array_equal(got, free(x, c, 0.2))
+    cl = pipe_point_clearance(_t(x[None]), _t(c[None]), None, 0.2)[0].numpy()
+    assert np.array_equal(cl > 0, got)
+
+
+@pytest.mark.parametrize("moves", [[("z", 0, 1.2)], [("z", 0, 0.8), ("y", 50, 0.9)]],
+                         ids=["straight", "bend50"])
+def test_point_clearance_against_trimesh_closest_points(moves: list) -> None:
+    """A lower bound everywhere; exact (to the faceting) inside a straight pipe."""
+    trimesh = pytest.importorskip("trimesh")
+    r = 0.15
+    c = turns_centerline([0.3, -0.1, 0.2], moves)
+    mesh = _pipe_mesh(c, r)
+    rng = np.random.default_rng(11)
+    u = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+    behind = c[0] - u * rng.uniform(0.0, 0.3, size=(200, 1)) + rng.normal(size=(200, 3)) * 0.15
+    behind = behind[(behind - c[0]) @ u < -1e-3]  # the arm's side of the bulkhead
+    x = np.concatenate([inside_points(rng, c, r, 300), behind])
+    _, ref, _ = trimesh.proximity.closest_point(mesh, x)
+    got = pipe_point_clearance(_t(x[None]), _t(c[None]), None, r)[0].numpy()
+    assert (got > 0).all()
+    assert (got <= ref + _FACETS).all()  # a lower bound of the distance to the walls
+    if len(c) == 2:  # exact past the bulkhead; before it, conservative through the opening
+        assert np.abs(got - ref)[:300].max() < _FACETS
+
+
+def test_link_clearance_is_a_certified_lower_bound() -> None:
+    rng = np.random.default_rng(13)
+    c = random_centerline(rng, 3)
+    r = 0.2
+    pts = np.stack([inside_points(rng, c, r, 4) for _ in range(8)])  # (8, 4, 3): 3 links each
+    pts[0, 1] = c[0] - 0.5 * (c[1] - c[0])  # a link through the bulkhead's opening, or its wall
+    cl = pipe_clearance(_t(pts), _t(c[None].repeat(8, 0)), None, r).numpy()
+    dense = np.linspace(0, 1, 4001)
+    x = pts[:, :-1, None] + dense[:, None] * (pts[:, 1:, None] - pts[:, :-1, None])
+    fine = pipe_point_clearance(_t(x.reshape(8, -1, 3)), _t(c[None].repeat(8, 0)), None, r)
+    true = fine.numpy().min(-1)
+    assert (cl <= true + 1e-12).all()
+    L = np.linalg.norm(np.diff(pts, axis=1), axis=-1).max()
+    assert (true - cl <= L / 32 + 1e-9).all()  # h / 2 plus the sampling gap, at most h
+    assert ((cl > 0) <= (true > 0)).all()
+    out = pts.copy()
+    out[:, -1] = c[-1] + 2 * r * (c[-1] - c[-2]) / np.linalg.norm(c[-1] - c[-2])  # past the end
+    assert (pipe_clearance(_t(out), _t(c[None].repeat(8, 0)), None, r) <= 0).all()
