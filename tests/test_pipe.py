@@ -14,8 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from pipe_reference import free, inside_points, march, random_centerline
 
 import hintik
+from hintik.cli import main
 from hintik.errors import SpaceError
 from hintik.space import Space, bundled_spaces
 from hintik.spaces.pipe import Pipe, PipeBatch, pipe, pipe_from_turns, turns_centerline
@@ -25,7 +27,6 @@ from hintik.spaces.pipe_geometry import (
     pipe_free,
     pipe_point_clearance,
 )
-from tests.pipe_reference import free, inside_points, march, random_centerline
 
 T = torch.float64
 
@@ -97,12 +98,28 @@ def test_builders_and_turns() -> None:
         turns_centerline([0, 0, 0], [("w", 10, 1.0)])
 
 
-def test_bundled_pipes_load_by_name_and_are_listed() -> None:
+def test_bundled_pipes_load_by_name_and_are_listed(capsys) -> None:
     names = [n for n in bundled_spaces() if isinstance(Space.load(n), Pipe)]
     assert len(names) >= 6
+    out_of_plane = 0
     for n in names:
         sp = Space.load(n)
         assert isinstance(sp, Pipe) and sp.name == n and sp.diameter > 0
+        e = np.diff(sp.centerline, axis=0)
+        e /= np.linalg.norm(e, axis=1, keepdims=True)
+        bends = np.degrees(np.arccos(np.clip((e[:-1] * e[1:]).sum(-1), -1, 1)))
+        assert ((bends >= 30 - 1e-9) & (bends <= 90 + 1e-9)).all() or n == "pipe_helix", n
+        out_of_plane += bool(np.ptp(sp.centerline[:, 2]) > 1e-9)
+    assert out_of_plane >= 4
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert all(n in out for n in names)
+
+
+def test_run_refuses_a_pipe_in_one_line(capsys) -> None:
+    assert main(["run", "planar3", "pipe_bend30"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "pipe_bend30: a round pipe" in err and len(err.splitlines()) == 1
 
 
 # ---------------------------------------------------------------- ray casting
@@ -124,6 +141,23 @@ def test_rays_match_a_brute_force_marcher_on_random_pipes() -> None:
         ref = np.array([march(o, di, c, r, 5.0) for di in d])
         worst = max(worst, float(np.abs(got - ref).max()))
     assert worst < 1e-6
+
+
+def test_rays_in_single_precision() -> None:
+    """float32 against float64 on random pipes and origins on both sides: a few um."""
+    rng = np.random.default_rng(1)
+    pipes = [pipe(random_centerline(rng, int(rng.integers(1, 6))), float(rng.uniform(0.08, 0.25)))
+             for _ in range(64)]
+    o = np.stack([inside_points(rng, p.centerline, p.radius, 1)[0] for p in pipes])
+    o[::2] = [p.mouth - 0.1 * p.axis for p in pipes[::2]]
+    d = np.stack([_unit(rng, 32) + 3 * p.axis * (b % 2 == 0) for b, p in enumerate(pipes)])
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    out = []
+    for dt in (torch.float64, torch.float32):
+        pb = PipeBatch.build(pipes, 64, dtype=dt)
+        out.append(cast_rays_pipe(torch.tensor(o, dtype=dt), torch.tensor(d, dtype=dt),
+                                  pb.centerline, pb.mask, pb.radius, 5.0).double())
+    assert (out[0] - out[1]).abs().max() < 2e-5
 
 
 def test_batched_rays_equal_one_pipe_at_a_time() -> None:

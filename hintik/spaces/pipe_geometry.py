@@ -30,7 +30,7 @@ from hintik.geometry import point_segment_distance
 __all__ = ["cast_rays_pipe", "pipe_free", "pipe_point_clearance", "pipe_clearance"]
 
 _PARALLEL = 1e-20  # |d_perp|^2 below this: a ray parallel to a segment's axis
-_TOL = 1e-12  # [m] chaining tolerance: intervals that meet within this overlap
+_TOL = 64  # chaining tolerance [machine epsilons of 1 + |t|]: intervals this close overlap
 
 
 def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -91,7 +91,7 @@ def _capsule_intervals(o: torch.Tensor, d: torch.Tensor, centerline: torch.Tenso
     b = centerline[:, None, 1:, :]
     e = b - a
     L = torch.linalg.norm(e, dim=-1)
-    w = e / L.clamp_min(1e-300)[..., None]
+    w = e / L.clamp_min(torch.finfo(L.dtype).tiny)[..., None]
     o = o[:, None, None, :]
     d = d[:, :, None, :]
     rr = r[:, None, None]
@@ -108,8 +108,10 @@ def _capsule_intervals(o: torch.Tensor, d: torch.Tensor, centerline: torch.Tenso
 def _chain(t: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
     """The end of the union of the intervals chained to ``t`` ``(B, R)`` (``t`` if none)."""
     neg = torch.full_like(hi, -math.inf)
+    eps = _TOL * torch.finfo(t.dtype).eps
     for _ in range(lo.shape[-1]):
-        reach = torch.where(lo <= t[..., None] + _TOL, hi, neg).amax(-1)
+        tol = eps * (1 + t.abs().nan_to_num(posinf=0.0))
+        reach = torch.where(lo <= (t + tol)[..., None], hi, neg).amax(-1)
         t = torch.maximum(t, reach)
     return t
 
@@ -154,7 +156,9 @@ def cast_rays_pipe(
     inf = torch.full_like(dn, math.inf)
     behind = (s0 < 0).expand_as(dn)
     # the arm's side: never crossing (free for ever), crossing the wall, or entering
-    start = torch.where(behind, torch.where(dn > 0, tp, inf), torch.zeros_like(dn))
+    # through the opening, which lies in the first capsule (so its interval holds tp)
+    enter = torch.maximum(tp, hi[..., 0])
+    start = torch.where(behind, torch.where(dn > 0, enter, inf), torch.zeros_like(dn))
     t = _chain(start, lo, hi)
     t = torch.where(behind & (dn > 0) & ~in_disc, tp, t)
     # the pipe's side: going back out through the bulkhead plane within the chain
