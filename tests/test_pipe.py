@@ -27,6 +27,7 @@ from hintik.spaces.pipe_geometry import (
     pipe_free,
     pipe_point_clearance,
 )
+from hintik.sweeps.cache import _Cache
 
 T = torch.float64
 
@@ -116,10 +117,13 @@ def test_bundled_pipes_load_by_name_and_are_listed(capsys) -> None:
     assert all(n in out for n in names)
 
 
-def test_run_refuses_a_pipe_in_one_line(capsys) -> None:
-    assert main(["run", "planar3", "pipe_bend30"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "pipe_bend30: a round pipe" in err and len(err.splitlines()) == 1
+def test_run_bench_and_sweeps_refuse_a_pipe_in_one_line(capsys, tmp_path: Path) -> None:
+    for cmd in ("run", "bench"):
+        assert main([cmd, "planar3", "pipe_bend30"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "pipe_bend30: a round pipe" in err and len(err.splitlines()) == 1
+    with pytest.raises(SpaceError, match="'pipe_up45': a round pipe"):
+        _Cache(tmp_path).space_file("pipe_up45")
 
 
 # ---------------------------------------------------------------- ray casting

@@ -10,8 +10,9 @@ import numpy as np
 import torch
 
 from hintik.arm import Arm, bundled_robots
-from hintik.errors import ConfigError
+from hintik.errors import ConfigError, SpaceError
 from hintik.space import Space
+from hintik.spaces.pipe import Pipe
 
 __all__: list[str] = []
 
@@ -54,5 +55,9 @@ class _Cache:
         if name not in self.files:
             p = Path(name)
             local = p if p.is_absolute() else self.base_dir / p
-            self.files[name] = Space.load(local if local.is_file() else name)
+            space = Space.load(local if local.is_file() else name)
+            if isinstance(space, Pipe):
+                raise SpaceError(f"space {name!r}: a round pipe; sweeps simulate planar spaces "
+                                 "only so far")
+            self.files[name] = space
         return self.files[name]
