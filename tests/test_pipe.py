@@ -147,6 +147,25 @@ def test_rays_match_a_brute_force_marcher_on_random_pipes() -> None:
     assert worst < 1e-6
 
 
+def test_rays_in_a_straight_pipe_by_hand() -> None:
+    """Along the axis (the parallel case), across it (the flat slab case), through the
+    opening both ways, into the bulkhead, and a padded (masked) segment."""
+    c = np.array([[0.0, 0, 0], [1.0, 0, 0]])
+    s = 1 / np.sqrt(1 + 0.3**2)
+    o = np.array([0.5, 0, 0])
+    d = np.array([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, 0, -1]])
+    np.testing.assert_allclose(_cast(o, d, c, 0.1, 9.0), [0.6, 9.0, 0.1, 0.1], atol=1e-15)
+    o = np.array([-0.5, 0, 0])
+    d = np.array([[1.0, 0, 0], [s, 0.3 * s, 0], [-1, 0, 0], [0, 1, 0]])
+    np.testing.assert_allclose(_cast(o, d, c, 0.1, 9.0), [1.6, 0.5 / s, 9.0, 9.0], atol=1e-15)
+    assert _cast(np.array([-0.5, 0.2, 0]), d[:1], c, 0.1, 9.0)[0] == pytest.approx(0.5)
+    padded = _t(np.concatenate([c, c[-1:]])[None])  # (1, 3, 3): one zero-length segment
+    got = cast_rays_pipe(_t(o[None]), _t(d[None]), padded, torch.tensor([[True, False]]), 0.1, 9.0)
+    np.testing.assert_allclose(got[0].numpy(), [1.6, 0.5 / s, 9.0, 9.0], atol=1e-15)
+    got = cast_rays_pipe(_t(o[None]), _t(d[None]), padded, None, 0.1, 9.0)  # no mask: the same
+    np.testing.assert_allclose(got[0].numpy(), [1.6, 0.5 / s, 9.0, 9.0], atol=1e-15)
+
+
 def test_rays_in_single_precision() -> None:
     """float32 against float64 on random pipes and origins on both sides: a few um."""
     rng = np.random.default_rng(1)
