@@ -38,6 +38,10 @@ _LAZY = {
     "CONTROLLERS": "hintik.controllers",
     "HINTS": "hintik.hints",
     "sweep": "hintik.sweeps",
+    "random_tube": "hintik.random_tubes",
+    "RandomTubeConfig": "hintik.random_tubes",
+    "random_episode": "hintik.random_tubes",
+    "start_pose": "hintik.random_tubes",
 }
 
 __all__ = [

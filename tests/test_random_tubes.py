@@ -1,0 +1,183 @@
+"""Random tubes (hintik.random_tubes): reproducible, valid, with the features they claim,
+and a seeded sample of random episodes of the default controller with no contact."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+import pytest
+import torch
+
+from hintik.arm import Arm
+from hintik.random_tubes import (
+    RandomTubeConfig,
+    random_episode,
+    random_tube,
+    start_pose,
+    wall_crossings,
+)
+
+N_TUBES = 300
+
+
+def _seg_dist(p0, p1, q0, q1):
+    """2-D distance between segments [p0, p1] and [q0, q1] (plain numpy, brute force)."""
+    def pt(x, a, b):
+        d = b - a
+        t = np.clip(np.dot(x - a, d) / max(np.dot(d, d), 1e-300), 0.0, 1.0)
+        return float(np.linalg.norm(x - (a + t * d)))
+
+    u, v, w = p1 - p0, q1 - q0, q0 - p0
+    den = u[0] * v[1] - u[1] * v[0]
+    if abs(den) > 1e-300:
+        t = (w[0] * v[1] - w[1] * v[0]) / den
+        s = (w[0] * u[1] - w[1] * u[0]) / den
+        if 0 <= t <= 1 and 0 <= s <= 1:
+            return 0.0
+    return min(pt(p0, q0, q1), pt(p1, q0, q1), pt(q0, p0, p1), pt(q1, p0, p1))
+
+
+def _arm_clearance(points: np.ndarray, walls: np.ndarray) -> float:
+    return min(_seg_dist(points[i, :2], points[i + 1, :2], w[0, :2], w[1, :2])
+               for i in range(len(points) - 1) for w in walls)
+
+
+def _ray(p: np.ndarray, u: np.ndarray, walls: np.ndarray) -> float:
+    """Distance along the ray p + t u to the first wall (inf: none)."""
+    best = math.inf
+    for w in walls:
+        q, v = w[0, :2], w[1, :2] - w[0, :2]
+        den = u[0] * v[1] - u[1] * v[0]
+        if abs(den) < 1e-15:
+            continue
+        d = q - p
+        t = (d[0] * v[1] - d[1] * v[0]) / den
+        s = (d[0] * u[1] - d[1] * u[0]) / den
+        if t > 0 and 0 <= s <= 1:
+            best = min(best, t)
+    return best
+
+
+@pytest.fixture(scope="module")
+def tubes():
+    return [random_tube(RandomTubeConfig(), s) for s in range(N_TUBES)]
+
+
+def test_same_seed_same_tube():
+    a = random_tube(RandomTubeConfig(), 7)
+    b = random_tube(RandomTubeConfig(), np.random.default_rng(7))
+    c = random_tube(RandomTubeConfig(), 8)
+    assert np.array_equal(a.walls, b.walls) and a.extra == b.extra
+    assert a.walls.shape != c.walls.shape or not np.array_equal(a.walls, c.walls)
+    arm = Arm("planar3")
+    s1, t1 = random_episode(arm, None, 3)
+    s2, t2 = random_episode(arm, None, 3)
+    assert np.array_equal(s1.walls, s2.walls) and np.array_equal(t1, t2)
+
+
+def test_walls_well_formed(tubes):
+    for sp in tubes:
+        L = np.linalg.norm(sp.walls[:, 1] - sp.walls[:, 0], axis=-1)
+        assert np.all(L > 1e-9) and np.all(np.isfinite(sp.walls))
+        assert wall_crossings(sp.walls) == 0
+        # the axis keeps half the tightest diameter from every wall (but at a cap)
+        c = sp.centerline
+        pts = np.concatenate([c[k] + f * (c[k + 1] - c[k]) for k in range(len(c) - 1)
+                              for f in np.linspace(0, 1, 5)[None, :, None]]).reshape(-1, 3)
+        if "dead_end" in sp.extra["features"] or "dead_end_after_turn" in sp.extra["features"]:
+            pts = pts[np.linalg.norm(pts - c[-1], axis=1) > sp.diameter]
+        for p in pts[::3]:
+            d = min(_seg_dist(p[:2], p[:2], w[0, :2], w[1, :2]) for w in sp.walls)
+            assert d >= sp.diameter / 2 * (1 - 1e-6) - 1e-9
+
+
+def test_features_present(tubes):
+    seen = Counter(f for sp in tubes for f in sp.extra["features"])
+    for f in ("bend", "sbend", "sharp", "dead_end", "dead_end_after_turn", "narrowing",
+              "widening", "branch_T"):
+        assert seen[f] >= 3, (f, seen)
+    ys = [random_tube(RandomTubeConfig(p_branch=1.0, p_tee=0.0, p_stretch=0.0), s)
+          for s in range(40)]
+    assert sum("branch_Y" in sp.extra["features"] for sp in ys) >= 3
+
+
+def test_dead_end_has_a_cap(tubes):
+    capped = [sp for sp in tubes if {"dead_end", "dead_end_after_turn"}
+              & set(sp.extra["features"])]
+    assert capped
+    for sp in capped:
+        c = sp.centerline
+        u = (c[-1] - c[-2])[:2] / np.linalg.norm((c[-1] - c[-2])[:2])
+        p = c[-1, :2] - 0.2 * sp.diameter * u  # inside, just before the end
+        assert _ray(p, u, sp.walls) == pytest.approx(0.2 * sp.diameter, abs=1e-9)
+    open_ = [sp for sp in tubes if not ({"dead_end", "dead_end_after_turn", "branch_T",
+                                         "branch_Y"} & set(sp.extra["features"]))]
+    for sp in open_[:50]:
+        c = sp.centerline
+        u = (c[-1] - c[-2])[:2] / np.linalg.norm((c[-1] - c[-2])[:2])
+        assert _ray(c[-2, :2], u, sp.walls) == math.inf
+
+
+def test_branch_is_open(tubes):
+    for sp in [s for s in tubes if "branch_T" in s.extra["features"]][:10]:
+        b = np.asarray(sp.extra["branch"])
+        u = (b[1] - b[0]) / np.linalg.norm(b[1] - b[0])
+        assert _ray(b[0] + 0.01 * u, u, sp.walls) == math.inf  # the way into the branch
+
+
+def test_covers_ranges(tubes):
+    cfg = RandomTubeConfig()
+    d = np.array([sp.extra["diameters"][0] for sp in tubes])
+    assert d.min() >= cfg.diameter[0] - 1e-12 and d.max() <= cfg.diameter[1] + 1e-12
+    assert d.min() < 0.7 and d.max() > 1.3
+    turns = []
+    for sp in tubes:
+        c = sp.centerline
+        h = np.degrees(np.arctan2(*np.diff(c, axis=0)[:, 1::-1].T))
+        turns += [abs((t + 180) % 360 - 180) for t in np.diff(h) if abs(t) > 1e-6]
+    assert min(turns) < 25 and max(turns) > 100 and max(turns) <= cfg.turn[1] + 1e-9
+
+
+@pytest.mark.parametrize("robot", ["planar3", "planar4", "planar5"])
+def test_start_pose_clear(robot):
+    arm = Arm(robot)
+    starts = Counter()
+    for s in range(6):
+        sp, th = random_episode(arm, None, s)
+        starts[sp.extra["start"]] += 1
+        pts = arm.fk(torch.as_tensor(th)[None])[0].numpy()
+        assert _arm_clearance(pts, sp.walls) > 0
+        c = sp.centerline
+        u = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+        depth = float(np.dot(pts[-1] - c[0], u))
+        assert depth == pytest.approx(sp.extra["start_offset"], abs=1e-6)
+    assert set(starts) == {"inside", "outside"}
+
+
+def test_start_pose_raises_where_none_fits():
+    from hintik.errors import PoseError
+    arm = Arm("planar3")
+    sp = random_tube(RandomTubeConfig(), 0, mouth=(10.0, 0.0))
+    with pytest.raises(PoseError):
+        start_pose(arm, sp, 0.1, 0, tries=8, iters=20)
+
+
+def _vec_dist2(p0, p1, q0, q1):
+    """Squared 2-D segment distances, broadcast (numpy only)."""
+    def pt(x, a, b):
+        d = b - a
+        t = np.clip(((x - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0, 1)
+        e = x - (a + t[..., None] * d)
+        return (e * e).sum(-1)
+
+    u, v, w = p1 - p0, q1 - q0, q0 - p0
+    den = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+    safe = np.where(np.abs(den) > 1e-300, den, 1.0)
+    t = (w[..., 0] * v[..., 1] - w[..., 1] * v[..., 0]) / safe
+    s = (w[..., 0] * u[..., 1] - w[..., 1] * u[..., 0]) / safe
+    cross = (np.abs(den) > 1e-300) & (t >= 0) & (t <= 1) & (s >= 0) & (s <= 1)
+    d2 = np.minimum(np.minimum(pt(p0, q0, q1), pt(p1, q0, q1)),
+                    np.minimum(pt(q0, p0, p1), pt(q1, p0, p1)))
+    return np.where(cross, 0.0, d2)
