@@ -23,7 +23,9 @@ episode is that of the first limit in the list it violates.
   start, through the opening, not beside the tube where only the walls' backs are.
 
 The planner's own stops (``no_opening`` at the mouth, ``dead_end`` inside: no way on in
-the scan) are not limits of a step; the loop's planning stage sets them.
+the scan, or only into a wall within the arm's corridor; ``sharp_turn``: a way on that
+turns more sharply than the arm can follow) are not limits of a step; the loop's
+planning stage sets them.
 """
 
 from __future__ import annotations

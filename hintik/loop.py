@@ -52,6 +52,7 @@ from hintik.planner import (
     advance,
     append_segment,
     new_path,
+    plan_segment,
     project,
     psi_max,
     window,
@@ -75,6 +76,7 @@ __all__ = ["RunConfig", "Rollout", "simulate", "STATUS", "REASONS", "RobotState"
            "WorldState", "Rows"]
 
 _NO_OPENING, _DEAD_END = reason_code("no_opening"), reason_code("dead_end")
+_SHARP_TURN = reason_code("sharp_turn")
 
 
 class Rows:
@@ -243,7 +245,8 @@ def plan_stage(fx: Setup, robot: RobotState, world: WorldState, sensor: Explorin
     """Stage 1: a new segment where the last one is done (tracking phase only).
 
     Only the episodes that replan scan and plan. No way on seen from inside the space
-    stops the episode ``blocked`` with ``dead_end``."""
+    stops the episode ``blocked`` with ``dead_end``; a way on that turns more sharply
+    than the arm can follow inside its corridor, with ``sharp_turn``."""
     need = robot.active & ~robot.entering & robot.path.segment_done
     if not bool(need.any()):
         return
@@ -254,10 +257,13 @@ def plan_stage(fx: Setup, robot: RobotState, world: WorldState, sensor: Explorin
     head = sensor.heading(scan, robot.kin.rotation[idx], preferred=sub.current_dir,
                           needed=fx.needed)
     every = torch.ones_like(idx, dtype=torch.bool)
-    sub, fail_s = append_segment(sub, fx.planner, head, scan, robot.diameter[idx], every)
+    sub, fail_s, sharp_s = plan_segment(sub, fx.planner, head, scan, robot.diameter[idx],
+                                        every, fx.link_lengths)
     robot.path = robot.path.put_rows(idx, sub)
-    fail = torch.zeros_like(need).index_put((idx,), fail_s)
+    fail = torch.zeros_like(need).index_put((idx,), fail_s & ~sharp_s)
     robot.stop(fail, BLOCKED, _DEAD_END)
+    sharp = torch.zeros_like(need).index_put((idx,), sharp_s)
+    robot.stop(sharp, BLOCKED, _SHARP_TURN)
 
 
 def advance_stage(fx: Setup, robot: RobotState) -> tuple[torch.Tensor, torch.Tensor]:

@@ -36,6 +36,8 @@ __all__ = [
     "PLANNERS",
     "new_path",
     "append_segment",
+    "plan_segment",
+    "max_turn",
     "advance",
     "project",
     "psi_max",
@@ -61,6 +63,17 @@ class PlannerConfig:
         max_segments: capacity of the path.
         depth: [m] path length to travel before the episode counts as ``reached``;
             ``inf``: go as far as the arm can (the episode then ends ``blocked``).
+        corridor: fraction of d_r / 2 (by default the guard's ``cone_margin``): the
+            half-width of the corridor the arm's links may use around the path. A new
+            segment that turns by ``phi`` needs ``w = min(corridor d_r / 2,
+            (a_max / 2) tan(phi / 2))`` beside it, how far the longest link bows
+            following the turn: no point the scan hit may lie within ``w`` beside it
+            (it is shortened until none does; where it cannot, the episode stops
+            ``dead_end``; a straight continuation needs only the standoff), and a turn
+            ``phi`` between segments sharper than ``2 asin(corridor d_r / a_max)``, the
+            turn at which the longest link, its ends on the two segments, bows to the
+            inner corner of the tube around the path (:func:`max_turn`), is a stop
+            (``sharp_turn``). ``None``: neither check (the paper as written).
     """
 
     kind: str = "centered"
@@ -70,6 +83,7 @@ class PlannerConfig:
     lookahead: float = 0.15
     max_segments: int = 64
     depth: float = math.inf
+    corridor: float | None = 0.9
 
     def __post_init__(self) -> None:
         if self.kind not in PLANNERS:
@@ -82,6 +96,9 @@ class PlannerConfig:
             raise ConfigError("planner.step_length must not exceed planner.segment_length")
         if not (self.depth > 0):
             raise ConfigError(f"planner.depth must be positive, got {self.depth!r}")
+        if self.corridor is not None and not (0 < self.corridor <= 1):
+            raise ConfigError(f"planner.corridor must be in (0, 1] or None, got "
+                              f"{self.corridor!r}")
 
 
 @dataclass(frozen=True)
@@ -251,6 +268,49 @@ def _free_length(scan: Scan, start: torch.Tensor, u: torch.Tensor, standoff: flo
     return torch.where(near, bound, torch.full_like(bound, math.inf)).amin(-1)
 
 
+def _corridor_length(scan: Scan, start: torch.Tensor, u: torch.Tensor, length: torch.Tensor,
+                     w: torch.Tensor) -> torch.Tensor:
+    """The longest length up to ``length`` whose end keeps ``w`` ``(B,)`` from every hit
+    beside or behind it, the segment not passing one on its way; -1 where there is none.
+
+    A hit at ``(a, b)`` (along, across u) with ``|b| < w`` forbids ends in
+    ``(a, a + s)``, ``s = sqrt(w^2 - b^2)``: past the hit's foot, within ``w`` of it (a
+    hit ahead of the end is the standoff's: the links follow behind the end-effector,
+    they do not pass it). Hits ahead of the start (``a > 0``) bound the length by
+    ``a``, those beside or behind it whose disc the start is in must be left: the
+    length is then at least ``a + s``.
+    """
+    pts = scan.points.reshape(scan.points.shape[0], -1, 3)
+    hit = scan.hit.reshape(pts.shape[0], -1)
+    n = torch.stack([-u[:, 1], u[:, 0], torch.zeros_like(u[:, 0])], dim=-1)
+    rel = pts - start[:, None, :]
+    a = (rel * u[:, None, :]).sum(-1)
+    b = (rel * n[:, None, :]).sum(-1)
+    near = hit & (b.abs() < w[:, None])
+    s = torch.sqrt((w[:, None] ** 2 - b * b).clamp_min(0))
+    ahead = near & (a > 0)
+    around = near & ~ahead & (a + s > 0)
+    top = torch.where(ahead, a, torch.full_like(a, math.inf)).amin(-1)
+    top = torch.minimum(top, length)
+    bottom = torch.where(around, a + s, torch.zeros_like(a)).amax(-1)
+    return torch.where(bottom <= top, top, torch.full_like(top, -1.0))
+
+
+def max_turn(diameter: torch.Tensor, link_lengths: torch.Tensor, corridor: float
+             ) -> torch.Tensor:
+    """``(B,)`` [rad] the sharpest turn between segments the arm follows inside its corridor.
+
+    In a tube of diameter d_r around the path (mitred, as :func:`hintik.space.tube`
+    builds it) the inner corner of a turn ``phi`` lies ``(d_r / 2) / cos(phi / 2)`` from
+    the vertex. A link of length a with its ends on the two segments bows at most
+    ``(a / 2) tan(phi / 2)`` off the vertex toward it (the vertex at its middle); within
+    ``corridor`` of that distance: ``sin(phi / 2) <= corridor d_r / a``, for the longest
+    link (eq. (3)'s ratio, doubled).
+    """
+    ratio = corridor * diameter / link_lengths.max().clamp_min(1e-12)
+    return 2 * torch.asin(ratio.clamp(max=1.0))
+
+
 def _center(
     config: PlannerConfig,
     scan: Scan,
@@ -303,19 +363,43 @@ def append_segment(
 
     Returns:
         The new path and a ``(B,)`` bool: True where no segment could be planned (no
-        opening, a dead end closer than ``standoff``, or the path is full); the path is
-        unchanged there.
+        opening, a dead end closer than ``standoff``, a segment blocked within the
+        corridor, or the path is full); the path is unchanged there.
+    """
+    new, fail, _ = plan_segment(path, config, heading, scan, diameter, mask)
+    return new, fail
+
+
+def _start_of_next(path: Path) -> torch.Tensor:
+    ar = torch.arange(path.batch, device=path.count.device)
+    last = path.count.clamp_min(1) - 1
+    return torch.where(
+        (path.count == 0)[:, None],
+        path.vertices[:, 0],
+        path.vertices[ar, last] + path.lengths[ar, last, None] * path.dirs[ar, last],
+    )
+
+
+def plan_segment(
+    path: Path,
+    config: PlannerConfig,
+    heading: Heading,
+    scan: Scan,
+    diameter: torch.Tensor,
+    mask: torch.Tensor,
+    link_lengths: torch.Tensor | None = None,
+) -> tuple[Path, torch.Tensor, torch.Tensor]:
+    """:func:`append_segment`, and with ``link_lengths`` ``(n,)`` [m] the turn check.
+
+    Returns:
+        The new path, ``fail`` ``(B,)`` bool (no segment planned; the path is unchanged
+        there) and ``sharp`` ``(B,)`` bool: the failures that are a turn sharper than
+        :func:`max_turn` (a subset of ``fail``).
     """
     B = path.batch
     ar = torch.arange(B, device=mask.device)
     first = path.count == 0
-    start = torch.where(
-        first[:, None],
-        path.vertices[:, 0],
-        path.vertices[ar, path.count.clamp_min(1) - 1]
-        + path.lengths[ar, path.count.clamp_min(1) - 1, None]
-        * path.dirs[ar, path.count.clamp_min(1) - 1],
-    )
+    start = _start_of_next(path)
     length = torch.minimum(
         torch.full_like(heading.opening, config.segment_length), heading.opening - config.standoff
     )
@@ -326,13 +410,24 @@ def append_segment(
         length = torch.where(length >= config.step_length, centred, length)
         # the centred segment must still end `standoff` short of everything the scan saw
         length = torch.minimum(length, _free_length(scan, start, u, config.standoff))
+    prev_dir = path.dirs[ar, (path.count - 1).clamp_min(0)]
+    phi_new = torch.where(first, torch.zeros_like(length), signed_angle(prev_dir, u))
+    sharp = torch.zeros_like(mask)
+    if config.corridor is not None and link_lengths is not None:
+        a_max = link_lengths.max()
+        # the corridor beside the new segment: how far the longest link bows following
+        # the turn into it, at most the cone's corridor * d_r / 2
+        w = torch.minimum(a_max / 2 * torch.tan(phi_new.abs().clamp(max=1.5) / 2),
+                          config.corridor * diameter / 2)
+        length = _corridor_length(scan, start, u, length, w)
+        sharp = mask & heading.ok & (phi_new.abs() > max_turn(diameter, link_lengths,
+                                                              config.corridor))
     fail = mask & (
         ~heading.ok | (length < config.step_length) | (path.count >= path.lengths.shape[1])
+        | sharp
     )
     do = mask & ~fail
     k = path.count.clamp(max=path.lengths.shape[1] - 1)
-    prev_dir = path.dirs[ar, (path.count - 1).clamp_min(0)]
-    phi_new = torch.where(first, torch.zeros_like(length), signed_angle(prev_dir, u))
     vertices = path.vertices.clone()
     dirs = path.dirs.clone()
     lengths = path.lengths.clone()
@@ -346,7 +441,7 @@ def append_segment(
     s = torch.where(do, torch.zeros_like(path.s), path.s)
     return replace(
         path, vertices=vertices, dirs=dirs, lengths=lengths, phi=phi, count=count, seg=seg, s=s
-    ), fail
+    ), fail, sharp
 
 
 def advance(path: Path, config: PlannerConfig, mask: torch.Tensor) -> Path:

@@ -439,7 +439,7 @@ def _cross(p: np.ndarray, u: np.ndarray, q: np.ndarray, v: np.ndarray, tol: floa
 
 def start_pose(arm: Arm, space: Space, depth: float, seed: int | np.random.Generator = 0, *,
                guess: Any = None, tries: int = 256, iters: int = 150,
-               heading_tol: float = math.radians(45.0), min_clearance: float | None = None
+               heading_tol: float | None = None, min_clearance: float | None = None
                ) -> np.ndarray:
     """A start pose ``(n,)`` [rad]: the end-effector ``depth`` [m] along the axis from the
     mouth (> 0 inside, < 0 outside), X_e within ``heading_tol`` of the axis, clear.
@@ -447,7 +447,10 @@ def start_pose(arm: Arm, space: Space, depth: float, seed: int | np.random.Gener
     Damped least squares on the arm's own position kinematics from ``tries`` seeded
     random poses (and ``guess``); of the poses that reach the point, face into the tube
     and keep ``min_clearance`` (default a fifth of the clearance the axis itself has,
-    ``d_r / 10``) from every wall, the clearest. Raises :class:`PoseError` if none does.
+    ``d_r / 10``) from every wall, the clearest. ``heading_tol`` defaults to the last
+    link's cone, psi_max = asin(d_r / 2 a_n) of eq. (3), inside (the method's premise for
+    a link inside), and to 45 deg outside (the way in well within the scan's +-60 deg).
+    Raises :class:`PoseError` if none does.
     """
     rng = _rng(seed)
     if space.centerline is None:
@@ -466,6 +469,9 @@ def start_pose(arm: Arm, space: Space, depth: float, seed: int | np.random.Gener
     walls = space.walls_tensor()[None].expand(len(th_t), -1, -1, -1)
     clr = clearance(kin.points, walls, None, planar=True)
     need = space.diameter / 10 if min_clearance is None else min_clearance
+    if heading_tol is None:
+        ratio = min(1.0, space.diameter / (2 * float(arm.link_lengths[-1])))
+        heading_tol = math.asin(ratio) if depth > 0 else math.radians(45.0)
     inside = ((th_t >= torch.as_tensor(lo)) & (th_t <= torch.as_tensor(hi))).all(-1)
     ok = (err < 1e-9) & (face > math.cos(heading_tol)) & (clr >= need) & inside
     if not bool(ok.any()):

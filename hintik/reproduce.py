@@ -30,7 +30,7 @@ def as_written_config() -> Any:
     return RunConfig(
         controller="hint-nn-paper",
         hint="fuzzy-paper",
-        planner=PlannerConfig(kind="bisector"),
+        planner=PlannerConfig(kind="bisector", corridor=None),
         guard=False,
     )
 

@@ -12,7 +12,8 @@ __all__ = ["STATUS", "REASONS", "RUNNING", "REACHED", "BLOCKED", "COLLIDED", "DI
            "MAX_STEPS", "reason_code"]
 
 STATUS = ("running", "reached", "blocked", "collided", "diverged", "max_steps")
-REASONS = ("", "reach", "tracking", "joint_step", "joint_limit", "cone", "no_opening", "dead_end")
+REASONS = ("", "reach", "tracking", "joint_step", "joint_limit", "cone", "no_opening", "dead_end",
+           "sharp_turn")
 RUNNING, REACHED, BLOCKED, COLLIDED, DIVERGED, MAX_STEPS = range(len(STATUS))
 
 
