@@ -1,0 +1,275 @@
+"""The randomized safety benchmark: random tubes nobody designed (issue 12).
+
+    python benchmarks/safety.py --episodes 10000 --out docs        # the full run
+    python benchmarks/safety.py --episodes 300 --out /tmp/safety   # a quick one
+
+Episodes are split evenly over the bundled planar arms. Episode i of an arm draws its
+tube and start pose with :func:`hintik.random_tubes.random_episode` from the seed
+``(arm index, i)``, and runs its controllers with seed i. Episodes run in groups of
+``--batch`` (one batched ``simulate`` per group and controller, one space per
+episode). Each group's rows are appended to ``safety.csv`` as soon as the group is
+done; a rerun with the same ``--out`` skips the groups already there, so an interrupted
+run loses nothing it finished. ``--report`` (also run at the end) writes
+``safety.md`` and figures of the worst cases of the default controller from the csv.
+
+Every episode's contact is checked twice: by the loop (``collided``, certified swept
+clearance) and here, independently, by a brute-force distance between every link
+segment and every wall segment at every recorded pose and at poses interpolated
+between them in joint space (``--substeps``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import platform
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
+
+from hintik.arm import Arm  # noqa: E402
+from hintik.loop import RunConfig, simulate  # noqa: E402
+from hintik.random_tubes import RandomTubeConfig, random_episode  # noqa: E402
+from hintik.space import Space  # noqa: E402
+
+ARMS = ("planar3", "planar4", "planar5")
+CONTROLLERS = ("hint-nn", "hint-pinv", "pinv", "distance")
+COLUMNS = ["arm", "episode", "controller", "features", "start", "diameter", "status",
+           "reason", "collided", "contact_independent", "min_clearance_mm", "depth_m",
+           "steps", "group_s"]
+
+
+def episodes(arm: Arm, k: int, first: int, count: int, cfg: RandomTubeConfig
+             ) -> tuple[list[Space], np.ndarray]:
+    """The tubes and start poses of episodes ``first .. first + count - 1`` of arm ``k``."""
+    spaces, poses = [], []
+    for i in range(first, first + count):
+        sp, th = random_episode(arm, cfg, np.random.default_rng([k, i]),
+                                name=f"{arm.name}-r{i}")
+        spaces.append(sp)
+        poses.append(th)
+    return spaces, np.stack(poses)
+
+
+def _seg_dist2(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Squared 2-D distances between segments p (..., 2) and q (..., 2), broadcast."""
+    def pt(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        d = b - a
+        t = np.clip(((x - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0, 1)
+        e = x - (a + t[..., None] * d)
+        return (e * e).sum(-1)
+
+    u, v = p1 - p0, q1 - q0
+    w = q0 - p0
+    den = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+    safe = np.where(np.abs(den) > 1e-300, den, 1.0)
+    t = (w[..., 0] * v[..., 1] - w[..., 1] * v[..., 0]) / safe
+    s = (w[..., 0] * u[..., 1] - w[..., 1] * u[..., 0]) / safe
+    cross = (np.abs(den) > 1e-300) & (t >= 0) & (t <= 1) & (s >= 0) & (s <= 1)
+    d2 = np.minimum(np.minimum(pt(p0, q0, q1), pt(p1, q0, q1)),
+                    np.minimum(pt(q0, p0, p1), pt(q1, p0, p1)))
+    return np.where(cross, 0.0, d2)
+
+
+def independent_clearance(points: np.ndarray, walls: np.ndarray) -> float:
+    """[m] the smallest distance between the links (``(T, F, 3)`` frame origins, consecutive
+    points are link segments) and the walls ``(W, 2, 3)``: brute force, no hintik code."""
+    p0, p1 = points[:, :-1, None, :2], points[:, 1:, None, :2]
+    q0, q1 = walls[None, None, :, 0, :2], walls[None, None, :, 1, :2]
+    return float(np.sqrt(_seg_dist2(p0, p1, q0, q1).min()))
+
+
+def check_episode(arm: Arm, theta: np.ndarray, walls: np.ndarray, substeps: int) -> float:
+    """Independent clearance of a recorded joint trajectory ``(T, n)``, with ``substeps``
+    poses interpolated between consecutive ones (the arm's forward kinematics only)."""
+    f = np.linspace(0, 1, substeps + 1)[:-1]
+    th = theta[:-1, None] + f[None, :, None] * np.diff(theta, axis=0)[:, None]
+    th = np.concatenate([th.reshape(-1, theta.shape[1]), theta[-1:]])
+    pts = arm.fk(torch.as_tensor(th)).numpy()
+    return min(independent_clearance(pts[i:i + 2000], walls) for i in range(0, len(pts), 2000))
+
+
+def run_group(arm: Arm, k: int, first: int, count: int, names: list[str], args: Any
+              ) -> list[dict[str, Any]]:
+    """Every controller on one group of episodes: the csv rows."""
+    spaces, th0 = episodes(arm, k, first, count, RandomTubeConfig())
+    seeds = list(range(first, first + count))
+    rows = []
+    for name in names:
+        cfg = replace(RunConfig(controller=name), max_steps=args.max_steps)
+        t0 = time.perf_counter()
+        r = simulate(arm, spaces, th0, cfg, seeds=seeds)
+        wall = time.perf_counter() - t0
+        for b, ep in enumerate(r.episodes()):
+            T = int(r.length[b])
+            c_ind = check_episode(arm, r.theta[b, : T + 1], spaces[b].walls, args.substeps)
+            s = ep.summary()
+            rows.append({
+                "arm": arm.name, "episode": first + b, "controller": name,
+                "features": "+".join(spaces[b].extra["features"]) or "straight",
+                "start": spaces[b].extra["start"], "diameter": spaces[b].diameter,
+                "status": s["status"], "reason": s["reason"],
+                "collided": bool(s["collided"]), "contact_independent": c_ind <= 0.0,
+                "min_clearance_mm": 1e3 * c_ind, "depth_m": s["depth_m"],
+                "steps": s["steps"], "group_s": wall,
+            })
+        n_col = sum(1 for e in r.episodes() if e.metrics.collided)
+        print(f"{arm.name} {first:5d}+{count} {name:10s} {wall:7.1f} s, {n_col} collided",
+              file=sys.stderr, flush=True)
+    return rows
+
+
+def done_groups(path: Path) -> set[tuple[str, int]]:
+    if not path.exists():
+        return set()
+    with path.open() as fh:
+        return {(r["arm"], int(r["episode"])) for r in csv.DictReader(fh)}
+
+
+def run(args: Any) -> None:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "safety.csv"
+    done = done_groups(path)
+    names = args.controllers.split(",")
+    per_arm = math.ceil(args.episodes / len(ARMS))
+    new = not path.exists()
+    with path.open("a", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        if new:
+            w.writeheader()
+        for first in range(0, per_arm, args.batch):
+            for k, robot in enumerate(ARMS):
+                if (robot, first) in done:
+                    continue
+                count = min(args.batch, per_arm - first)
+                w.writerows(run_group(Arm(robot), k, first, count, names, args))
+                fh.flush()
+                os.fsync(fh.fileno())
+
+
+def _median(xs: list[float]) -> float:
+    return float(np.median(xs)) if xs else math.nan
+
+
+def summary(rows: list[dict[str, str]]) -> list[str]:
+    """Markdown lines: one row per controller."""
+    by = {}
+    for r in rows:
+        by.setdefault(r["controller"], []).append(r)
+    dist = {(r["arm"], r["episode"]): float(r["depth_m"]) for r in by.get("distance", [])}
+    out = ["| controller | episodes | collided (loop) | contact (independent check) | "
+           "contacts not reported | median depth [m] | median depth of `distance` on the "
+           "same tubes [m] | ratio | time [s] | statuses by reason |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, rr in by.items():
+        col = sum(r["collided"] == "True" for r in rr)
+        ind = sum(r["contact_independent"] == "True" for r in rr)
+        unrep = sum(r["contact_independent"] == "True" and r["collided"] != "True" for r in rr)
+        depth = _median([float(r["depth_m"]) for r in rr])
+        ref = _median([dist[(r["arm"], r["episode"])] for r in rr
+                       if (r["arm"], r["episode"]) in dist])
+        groups = {(r["arm"], int(r["episode"]) // 100): float(r["group_s"]) for r in rr}
+        reasons: dict[str, int] = {}
+        for r in rr:
+            key = r["reason"] or r["status"]
+            reasons[key] = reasons.get(key, 0) + 1
+        why = ", ".join(f"{k} {v}" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1]))
+        out.append(f"| `{name}` | {len(rr)} | **{col}** | {ind} | {unrep} | {depth:.2f} | "
+                   f"{ref:.2f} | {depth / ref:.2f} | {sum(groups.values()):.0f} | {why} |")
+    return out
+
+
+def worst_figure(rows: list[dict[str, str]], path: Path, k: int = 4) -> list[str]:
+    """Rerun the ``k`` hint-nn episodes of least clearance alone and draw them."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    mine = sorted((r for r in rows if r["controller"] == "hint-nn"),
+                  key=lambda r: float(r["min_clearance_mm"]))[:k]
+    if not mine:
+        return []
+    fig, axs = plt.subplots(1, len(mine), figsize=(4.5 * len(mine), 4.5), squeeze=False)
+    names = []
+    for ax, r in zip(axs[0], mine, strict=False):
+        arm, i = Arm(r["arm"]), int(r["episode"])
+        spaces, th0 = episodes(arm, ARMS.index(r["arm"]), i, 1, RandomTubeConfig())
+        ro = simulate(arm, spaces, th0, RunConfig(), seeds=[i])
+        for w in spaces[0].walls:
+            ax.plot(w[:, 0], w[:, 1], "k-", lw=1.5)
+        T = int(ro.length[0])
+        for t in sorted({*range(0, T, max(1, T // 10)), T}):
+            p = ro.joints[0, t]
+            ax.plot(p[:, 0], p[:, 1], "-", color=plt.cm.viridis(t / max(T, 1)), lw=1)
+        pv = ro.path_vertices[0, : int(ro.path_count[0]) + 1]
+        ax.plot(pv[:, 0], pv[:, 1], "r.-", lw=1)
+        ax.set_aspect("equal")
+        ax.set_title(f"{r['arm']} r{i}: {ro.status[0]} {ro.reason[0]}\n{r['features']}, "
+                     f"start {r['start']}, clearance {float(r['min_clearance_mm']):.0f} mm",
+                     fontsize=8)
+        names.append(f"{r['arm']} r{i}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return names
+
+
+def report(out: Path, elapsed: float) -> None:
+    """``safety.md`` and ``safety_worst.png`` from ``safety.csv``."""
+    with (out / "safety.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    worst = worst_figure(rows, out / "safety_worst.png")
+    n = len({(r["arm"], r["episode"]) for r in rows})
+    lines = [
+        "# The randomized safety benchmark", "",
+        f"Written by `python benchmarks/safety.py` ({n} random episodes, "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, this call {elapsed:.0f} s). "
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), CPU, float64; "
+        f"load average {os.getloadavg()[0]:.1f} (shared: times are indicative).", "",
+        "Each episode is a tube drawn by `hintik.random_tubes.random_episode` "
+        "(`RandomTubeConfig()` defaults, in the arm's link lengths) for one of the bundled "
+        "planar arms, started just inside or just outside the mouth; every controller runs "
+        "the same episodes. `collided (loop)`: the loop's certified swept check; `contact "
+        "(independent check)`: a brute-force distance between every link and every wall at "
+        "every recorded pose and poses interpolated between them (this script, no hintik "
+        "geometry). Depth: along the tube's axis from the start.", "",
+        *summary(rows), "",
+        f"![worst cases](safety_worst.png): the {len(worst)} `hint-nn` episodes of least "
+        f"clearance ({', '.join(worst)}), rerun alone: walls black, arm every tenth of the "
+        "run (dark to light), the plan red.", "",
+    ]
+    (out / "safety.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {out / 'safety.md'}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=10_000, help="episodes (all arms)")
+    ap.add_argument("--out", default="docs", help="folder of safety.csv / safety.md")
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS))
+    ap.add_argument("--batch", type=int, default=100, help="episodes per simulate call")
+    ap.add_argument("--max-steps", type=int, default=2000)
+    ap.add_argument("--substeps", type=int, default=4)
+    ap.add_argument("--report", action="store_true", help="only write safety.md from the csv")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
+    t0 = time.perf_counter()
+    if not args.report:
+        run(args)
+    report(Path(args.out), time.perf_counter() - t0)
+
+
+if __name__ == "__main__":
+    main()
