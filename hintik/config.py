@@ -31,6 +31,9 @@ class RunConfig:
         tracking_tol: [m] the guard's limit on |p_d - p| after a step.
         cone_margin: fraction of d_r / 2 an inside link may stray from the path (guard).
         hysteresis: [m] of the inside/outside decision (r of the paper).
+        scan_memory: the guard also keeps every link one ray spacing (``sensor.max_range
+            * sensor.step``) from the wall points of the robot's recent scans
+            (``clearance``; hint controllers, with the cone).
         guard: apply the guard (``tracking``, ``joint_step``, ``joint_limit``, ``cone``);
             ``False`` runs a controller as it is, ended only by reach, divergence,
             collision or the step limit: how the paper's variants are measured.
@@ -53,6 +56,7 @@ class RunConfig:
     hysteresis: float = 0.01
     guard: bool = True
     seed: int = 0
+    scan_memory: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not (

@@ -22,6 +22,10 @@ episode is that of the first limit in the list it violates.
   crosses the mouth (the path's start) must cross it within ``margin * d_r / 2`` of the
   start, through the opening, not beside the tube where only the walls' backs are.
 
+* :class:`Seen` (``clearance``): no link within one ray spacing of a wall point the
+  robot's recent scans hit (its own measurements, kept for as many segments as its
+  links can still be beside).
+
 The planner's own stops (``no_opening`` at the mouth, ``dead_end`` inside: no way on in
 the scan, or only into a wall within the arm's corridor; ``sharp_turn``: a way on that
 turns more sharply than the arm can follow) are not limits of a step; the loop's
@@ -43,7 +47,7 @@ from hintik.planner import Projection
 from hintik.status import reason_code
 
 __all__ = ["Candidate", "Limit", "Reach", "JointStep", "JointLimits", "Tracking", "Cone",
-           "Opening", "Guard"]
+           "Opening", "Seen", "Guard"]
 
 
 @dataclass
@@ -62,6 +66,9 @@ class Candidate:
             step, ``(B, n * K)`` fields, link by link, each link's tip last; or ``None``
             where no limit needs it.
         diameter: ``(B,)`` [m] d_r, the space's diameter as the robot knows it.
+        joints: ``(B, n + 1, 3)`` [m] the joints and the end-effector after the step.
+        seen: ``(B, P, 3)`` [m] wall points the robot's recent scans hit, ``seen_mask``
+            ``(B, P)`` bool the valid ones (:class:`Seen`); or ``None``.
     """
 
     dtheta: torch.Tensor
@@ -73,6 +80,9 @@ class Candidate:
     out_of_reach: torch.Tensor
     links: Projection | None = None
     diameter: torch.Tensor | None = None
+    joints: torch.Tensor | None = None
+    seen: torch.Tensor | None = None
+    seen_mask: torch.Tensor | None = None
 
     @cached_property
     def largest_step(self) -> torch.Tensor:
@@ -205,6 +215,33 @@ class Opening(Limit):
         return (crosses & (lateral.abs() > lim[..., None])).flatten(1).any(-1)
 
 
+class Seen(Limit):
+    """No link comes within ``clearance`` [m] of a wall point the recent scans hit.
+
+    The robot's own measurements, not a map: the hit points of its last scans (one per
+    segment, as many as the arm's links can still be beside). Neighbouring rays' hits
+    are at most ``max_range * step`` apart, so a wall between them lies at most half that
+    nearer a link than both: the default clearance, one ray spacing at the maximum range,
+    keeps the link off the wall. Reported as ``clearance``.
+    """
+
+    reason = "clearance"
+
+    def __init__(self, clearance: float) -> None:
+        self.clearance = clearance
+
+    def violated(self, c: Candidate) -> torch.Tensor:
+        if c.joints is None or c.seen is None or c.seen_mask is None:
+            return torch.zeros(c.dtheta.shape[0], dtype=torch.bool, device=c.dtheta.device)
+        a = c.joints[:, :-1, None, :2]  # (B, n, 1, 2)
+        d = c.joints[:, 1:, None, :2] - a
+        p = c.seen[:, None, :, :2]  # (B, 1, P, 2)
+        t = (((p - a) * d).sum(-1) / (d * d).sum(-1).clamp_min(1e-24)).clamp(0, 1)
+        e = p - a - t[..., None] * d
+        d2 = (e * e).sum(-1).masked_fill(~c.seen_mask[:, None, :], torch.inf)
+        return d2.flatten(1).amin(-1) < self.clearance ** 2
+
+
 class Guard:
     """Limits in priority order; :meth:`check` gives each episode the first one it breaks.
 
@@ -236,13 +273,17 @@ class Guard:
 
     @classmethod
     def standard(cls, *, max_step: float, tol: float, lower: torch.Tensor,
-                 upper: torch.Tensor, cone_margin: float | None) -> Guard:
+                 upper: torch.Tensor, cone_margin: float | None,
+                 seen_clearance: float | None = None) -> Guard:
         """hintik's guard: reach, joint step, joint limits, tracking, then (for hint
-        controllers, ``cone_margin`` given) the cone and the opening."""
+        controllers, ``cone_margin`` given) the cone and the opening, then (with
+        ``seen_clearance``) the clearance from what the scans saw."""
         limits: list[Limit] = [Reach(max_step, tol), JointStep(max_step),
                                JointLimits(lower, upper), Tracking(tol)]
         if cone_margin is not None:
             limits += [Cone(cone_margin), Opening(cone_margin)]
+            if seen_clearance is not None:
+                limits.append(Seen(seen_clearance))
         return cls(limits)
 
     @classmethod

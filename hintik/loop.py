@@ -41,7 +41,7 @@ from hintik.arm import Arm, Kinematics
 from hintik.config import RunConfig
 from hintik.controllers.base import Controller, StepInput, StepOutput, make_controller
 from hintik.errors import ConfigError, PoseError
-from hintik.guard import Candidate, Guard
+from hintik.guard import Candidate, Guard, Seen
 from hintik.hints import HintContext, HintGenerator, inside_from_arc, make_hint
 from hintik.metrics import clearance, swept_clearance
 from hintik.planner import (
@@ -145,7 +145,24 @@ class RobotState(Rows):
         diameter: ``(B,)`` [m] d_r; psi_max: ``(B, n)`` eq. (3); base: ``(B, 3)`` the first joint.
         no_hint: ``(B, n)`` NaN, recorded where no hint is computed.
         controller, hints: the controller and the hint generator (None without hints).
+        seen, seen_mask, seen_count: ``(B, K * H, 3)`` [m] the hit points of the last K
+            scans (H rays each), ``(B, K * H)`` bool valid, ``(B,)`` scans kept so far
+            (the guard's :class:`~hintik.guard.Seen`; None without it).
     """
+
+    def remember(self, scan: Scan, index: torch.Tensor) -> None:
+        """Keep the hits of ``scan`` (of the episodes ``index``) in place of the oldest."""
+        if self.seen is None or self.seen_mask is None or self.seen_count is None:
+            return
+        pts = scan.points.reshape(index.shape[0], -1, 3)
+        hit = scan.hit.reshape(index.shape[0], -1)
+        H = pts.shape[1]
+        K = self.seen.shape[1] // H
+        slot = (self.seen_count[index] % K)[:, None] * H + torch.arange(H, device=index.device)
+        rows = index[:, None].expand(-1, H)
+        self.seen = self.seen.index_put((rows, slot), pts)
+        self.seen_mask = self.seen_mask.index_put((rows, slot), hit)
+        self.seen_count = self.seen_count.index_add(0, index, torch.ones_like(index))
 
     theta: torch.Tensor
     kin: Kinematics
@@ -166,6 +183,9 @@ class RobotState(Rows):
     no_hint: torch.Tensor
     controller: Controller
     hints: HintGenerator | None
+    seen: torch.Tensor | None = None
+    seen_mask: torch.Tensor | None = None
+    seen_count: torch.Tensor | None = None
 
     @property
     def active(self) -> torch.Tensor:
@@ -254,6 +274,7 @@ def plan_stage(fx: Setup, robot: RobotState, world: WorldState, sensor: Explorin
     idx = torch.nonzero(need).squeeze(1)
     sub = robot.path.rows(idx)
     scan = world.scan(robot.kin, idx)
+    robot.remember(scan, idx)
     head = sensor.heading(scan, robot.kin.rotation[idx], preferred=sub.current_dir,
                           needed=fx.needed)
     every = torch.ones_like(idx, dtype=torch.bool)
@@ -343,7 +364,8 @@ def propose_stage(
     B = cand.shape[0]
     pr = project(segs, pts.reshape(B, -1, 3))  # 9 points per link, the tip last
     step = Candidate(dtheta=dth, theta=cand, ee=kin_c.ee, target=target, jacobian=J, dp=dp,
-                     out_of_reach=far, links=pr, diameter=robot.diameter)
+                     out_of_reach=far, links=pr, diameter=robot.diameter, joints=jc,
+                     seen=robot.seen, seen_mask=robot.seen_mask)
     return Proposal(step=step, kin=kin_c, links=jc, projection=pr, finite=finite)
 
 
@@ -510,8 +532,11 @@ def _setup(arm: Arm, cfg: RunConfig, ctrl: Controller, planar: bool, dtype: torc
     a_len = torch.tensor(arm.link_lengths, dtype=dtype, device=dev)
     lo, hi = arm.limits(dtype, dev)
     if cfg.guard:
-        guard = Guard.standard(max_step=cfg.max_joint_step, tol=cfg.tracking_tol, lower=lo,
-                               upper=hi, cone_margin=cfg.cone_margin if ctrl.guarded else None)
+        guard = Guard.standard(
+            max_step=cfg.max_joint_step, tol=cfg.tracking_tol, lower=lo, upper=hi,
+            cone_margin=cfg.cone_margin if ctrl.guarded else None,
+            seen_clearance=(cfg.sensor.max_range * cfg.sensor.step if cfg.scan_memory
+                            else None))
     else:
         guard = Guard.unguarded()
     return Setup(
@@ -557,6 +582,13 @@ def _start(
     )
     robot.stop(fail, BLOCKED, _NO_OPENING)
     robot.ended = torch.where(robot.status != RUNNING, 0, -1)
+    if any(isinstance(lim, Seen) for lim in fx.guard.limits):
+        K = robot.window.size  # the scans of the segments the links can still be beside
+        H = scan.ranges[0].numel()
+        robot.seen = torch.zeros(B, K * H, 3, dtype=th.dtype, device=dev)
+        robot.seen_mask = torch.zeros(B, K * H, dtype=torch.bool, device=dev)
+        robot.seen_count = torch.zeros(B, dtype=torch.long, device=dev)
+        robot.remember(scan, torch.arange(B, device=dev))
     return robot, world
 
 

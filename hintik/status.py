@@ -13,7 +13,7 @@ __all__ = ["STATUS", "REASONS", "RUNNING", "REACHED", "BLOCKED", "COLLIDED", "DI
 
 STATUS = ("running", "reached", "blocked", "collided", "diverged", "max_steps")
 REASONS = ("", "reach", "tracking", "joint_step", "joint_limit", "cone", "no_opening", "dead_end",
-           "sharp_turn")
+           "sharp_turn", "clearance")
 RUNNING, REACHED, BLOCKED, COLLIDED, DIVERGED, MAX_STEPS = range(len(STATUS))
 
 
