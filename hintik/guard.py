@@ -34,6 +34,7 @@ planning stage sets them.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -233,12 +234,16 @@ class Seen(Limit):
     def violated(self, c: Candidate) -> torch.Tensor:
         if c.joints is None or c.seen is None or c.seen_mask is None:
             return torch.zeros(c.dtheta.shape[0], dtype=torch.bool, device=c.dtheta.device)
-        a = c.joints[:, :-1, None, :2]  # (B, n, 1, 2)
-        d = c.joints[:, 1:, None, :2] - a
-        p = c.seen[:, None, :, :2]  # (B, 1, P, 2)
-        t = (((p - a) * d).sum(-1) / (d * d).sum(-1).clamp_min(1e-24)).clamp(0, 1)
-        e = p - a - t[..., None] * d
-        d2 = (e * e).sum(-1).masked_fill(~c.seen_mask[:, None, :], torch.inf)
+        # |p - a - t d|^2 on (B, P, n) arrays from two batched products (no (B, P, n, 2))
+        a = c.joints[:, :-1, :2]  # (B, n, 2)
+        d = c.joints[:, 1:, :2] - a
+        p = c.seen[..., :2]  # (B, P, 2)
+        rel_d = torch.bmm(p, d.mT) - (a * d).sum(-1)[:, None, :]  # (p - a) . d
+        dd = (d * d).sum(-1)[:, None, :]
+        rel2 = ((p * p).sum(-1)[..., None] - 2 * torch.bmm(p, a.mT)
+                + (a * a).sum(-1)[:, None, :])
+        t = (rel_d / dd.clamp_min(1e-24)).clamp(0, 1)
+        d2 = (rel2 + t * (t * dd - 2 * rel_d)).masked_fill(~c.seen_mask[..., None], math.inf)
         return d2.flatten(1).amin(-1) < self.clearance ** 2
 
 
