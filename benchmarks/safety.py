@@ -105,7 +105,8 @@ def run_group(arm: Arm, k: int, first: int, count: int, names: list[str], args: 
     seeds = list(range(first, first + count))
     rows = []
     for name in names:
-        cfg = replace(RunConfig(controller=name), max_steps=args.max_steps)
+        base = BEFORE if getattr(args, "before", False) else RunConfig()
+        cfg = replace(base, controller=name, max_steps=args.max_steps)
         t0 = time.perf_counter()
         r = simulate(arm, spaces, th0, cfg, seeds=seeds)
         wall = time.perf_counter() - t0
@@ -155,6 +156,42 @@ def run(args: Any) -> None:
                 w.writerows(run_group(Arm(robot), k, first, count, names, args))
                 fh.flush()
                 os.fsync(fh.fileno())
+
+
+DIAGNOSIS = """## The collision classes and what changed
+
+![classes](safety_classes.png): top, before (`planner.corridor=None`, `scan_memory=False`:
+hintik as it was); bottom, the default now.
+
+* **Dead ends** (the issue's five of six). When the scan shows the cap closer than the
+  maximum range, the sensor's heading falls back to the rays long enough to hold a
+  segment (`sensor.py`): near a cap those point sideways, often back toward the mouth.
+  The planner (`planner.py`) only kept the segment's end `standoff` short of the hits
+  *along* it, so it planned a segment that turned 100-130 deg along the cap or into a
+  side wall; the guard checks the links against the *plan*, which itself ran into the
+  wall, so the end-effector and the last link followed it. Fix (planner): a new segment
+  that turns by phi needs `w = min(0.9 d_r/2, (a_max/2) tan(phi/2))` free beside it, the
+  distance the longest link bows following that turn; a scan hit within `w` beside it
+  shortens it, and with less than one step left the arm stops `dead_end`. A turn sharper
+  than `2 asin(0.9 d_r / a_max)` (the longest link reaches the inner corner of the tube
+  about the path) stops `sharp_turn`. A straight continuation needs only the standoff, so
+  the bundled suite is unchanged but for its dead ends (see the report).
+* **Links bowing across corners and into walls the plan passes close to** (several bends,
+  tight tubes). The cone keeps links within 0.9 d_r/2 of the plan, but the plan is only as
+  central as the scan allowed, so a link within its cone can still touch. Fix (guard,
+  `Seen`, reason `clearance`): the robot keeps the hit points of its last scans (one per
+  segment, as many as its links can still be beside) and refuses a step that brings a
+  link within one ray spacing (`max_range * step`, 26 mm) of one of them.
+* **Starts inside the mouth** (left): the path starts at the end-effector, inside, so
+  the part of the arm between the real mouth and the path's start is watched by neither
+  the cone (arc > 0) nor the opening (arc = 0), and the walls behind the end-effector
+  are outside every scan (+-60 deg ahead). A link crossing the mouth beside it, or
+  swinging through it during the entrance, touches a wall's end. Not fixed: two attempts
+  (the cone extended behind the start over the part of the arm in line with the path;
+  links crossing the start within their cone angle) stopped half of the bundled suite at
+  its mouth. It needs the robot to know where the mouth is (a scan behind, or the
+  operator's word).
+"""
 
 
 def _median(xs: list[float]) -> float:
@@ -225,11 +262,51 @@ def worst_figure(rows: list[dict[str, str]], path: Path, k: int = 4) -> list[str
     return names
 
 
+#: the collision classes of issue 12 (arm, episode of the default draw), before and after
+CLASSES = (("planar4", 2, "dead end, straight: the last segment turns back into a side wall"),
+           ("planar5", 0, "dead end: a sharp turn along the cap"),
+           ("planar5", 23, "start inside: a link crosses the mouth beside it"))
+
+BEFORE = RunConfig(planner=replace(RunConfig().planner, corridor=None), scan_memory=False)
+
+
+def classes_figure(path: Path) -> None:
+    """The collision classes: each episode before the fix (top) and after (bottom)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(2, len(CLASSES), figsize=(4.5 * len(CLASSES), 8), squeeze=False)
+    for j, (robot, i, what) in enumerate(CLASSES):
+        arm = Arm(robot)
+        spaces, th0 = episodes(arm, ARMS.index(robot), i, 1, RandomTubeConfig())
+        for row, cfg in enumerate((BEFORE, RunConfig())):
+            ro = simulate(arm, spaces, th0, cfg, seeds=[i])
+            ax = axs[row, j]
+            for w in spaces[0].walls:
+                ax.plot(w[:, 0], w[:, 1], "k-", lw=1.5)
+            T = int(ro.length[0])
+            for t in sorted({*range(0, T, max(1, T // 10)), T}):
+                p = ro.joints[0, t]
+                ax.plot(p[:, 0], p[:, 1], "-", color=plt.cm.viridis(t / max(T, 1)), lw=1)
+            pv = ro.path_vertices[0, : int(ro.path_count[0]) + 1]
+            ax.plot(pv[:, 0], pv[:, 1], "r.-", lw=1)
+            ax.set_aspect("equal")
+            when = "before" if row == 0 else "after"
+            ax.set_title(f"{robot} r{i} {when}: {ro.status[0]} {ro.reason[0]}\n{what}",
+                         fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
 def report(out: Path, elapsed: float) -> None:
     """``safety.md`` and ``safety_worst.png`` from ``safety.csv``."""
     with (out / "safety.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     worst = worst_figure(rows, out / "safety_worst.png")
+    classes_figure(out / "safety_classes.png")
     n = len({(r["arm"], r["episode"]) for r in rows})
     lines = [
         "# The randomized safety benchmark", "",
@@ -249,6 +326,7 @@ def report(out: Path, elapsed: float) -> None:
         f"![worst cases](safety_worst.png): the {len(worst)} `hint-nn` episodes of least "
         f"clearance ({', '.join(worst)}), rerun alone: walls black, arm every tenth of the "
         "run (dark to light), the plan red.", "",
+        *DIAGNOSIS.splitlines(), "",
     ]
     (out / "safety.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {out / 'safety.md'}", file=sys.stderr)
@@ -263,6 +341,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--max-steps", type=int, default=2000)
     ap.add_argument("--substeps", type=int, default=4)
     ap.add_argument("--report", action="store_true", help="only write safety.md from the csv")
+    ap.add_argument("--before", action="store_true",
+                    help="run hintik as it was before issue 12 (planner.corridor=None, "
+                    "scan_memory=False), for comparison")
     args = ap.parse_args(argv)
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
     t0 = time.perf_counter()
