@@ -191,6 +191,20 @@ hintik as it was); bottom, the default now.
   links crossing the start within their cone angle) stopped half of the bundled suite at
   its mouth. It needs the robot to know where the mouth is (a scan behind, or the
   operator's word).
+
+**Depth.** On the first 300 draws (100 per arm) the default's median depth went from
+1.38 m before to 1.29 m (`distance`: 1.66 m; 0.83 -> 0.78 of it): the corridor stops
+some runs `dead_end` in bends where a turned segment has the inner *and* the outer wall
+within `w`. Counting only the hits on the turn's inner side (where the link bows) gave
+1.34 m but let four dead-end contacts back in (10 of 300), so the stricter rule stays.
+The issue's 90 % target is not met on these tubes, nor was it before (83 %).
+
+**The bundled suite** (`benchmarks/suite.py --controllers hint-nn,hint-pinv --seeds 0`):
+0 collisions; 68 of its 72 rows are unchanged to the printed digits, the four dead-end
+rows changed: planar3-deadend stops at 1.05 m instead of 1.10 m (both controllers;
+clearance 100 -> 153 mm), planar4-deadend `hint-pinv` at 1.09 m (clearance 100 -> 106 mm),
+planar4-deadend `hint-nn` the same depth (clearance +0.005 mm): their last segment
+turned toward the cap's corner, which the corridor now refuses.
 """
 
 
@@ -301,7 +315,20 @@ def classes_figure(path: Path) -> None:
     plt.close(fig)
 
 
-def report(out: Path, elapsed: float) -> None:
+def _compare(compare: list[str]) -> list[str]:
+    """Tables of other runs' csv files, ``label=path`` each (earlier revisions)."""
+    lines: list[str] = []
+    for item in compare:
+        label, _, path = item.partition("=")
+        with open(path) as fh:
+            other = list(csv.DictReader(fh))
+        n = len({(r["arm"], r["episode"]) for r in other})
+        lines += [f"### {label} ({n} episodes, the first of each arm's draw)", "",
+                  *summary(other), ""]
+    return lines
+
+
+def report(out: Path, elapsed: float, compare: list[str] | None = None) -> None:
     """``safety.md`` and ``safety_worst.png`` from ``safety.csv``."""
     with (out / "safety.csv").open() as fh:
         rows = list(csv.DictReader(fh))
@@ -327,6 +354,7 @@ def report(out: Path, elapsed: float) -> None:
         f"clearance ({', '.join(worst)}), rerun alone: walls black, arm every tenth of the "
         "run (dark to light), the plan red.", "",
         *DIAGNOSIS.splitlines(), "",
+        *(["## Earlier revisions, same draws", ""] + _compare(compare) if compare else []),
     ]
     (out / "safety.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {out / 'safety.md'}", file=sys.stderr)
@@ -341,6 +369,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--max-steps", type=int, default=2000)
     ap.add_argument("--substeps", type=int, default=4)
     ap.add_argument("--report", action="store_true", help="only write safety.md from the csv")
+    ap.add_argument("--compare", action="append", default=[], metavar="LABEL=CSV",
+                    help="also tabulate another run's safety.csv (repeatable)")
     ap.add_argument("--before", action="store_true",
                     help="run hintik as it was before issue 12 (planner.corridor=None, "
                     "scan_memory=False), for comparison")
@@ -349,7 +379,7 @@ def main(argv: list[str] | None = None) -> None:
     t0 = time.perf_counter()
     if not args.report:
         run(args)
-    report(Path(args.out), time.perf_counter() - t0)
+    report(Path(args.out), time.perf_counter() - t0, args.compare)
 
 
 if __name__ == "__main__":
