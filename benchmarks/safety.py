@@ -240,6 +240,18 @@ def summary(rows: list[dict[str, str]]) -> list[str]:
     return out
 
 
+def by_start(rows: list[dict[str, str]]) -> list[str]:
+    """Markdown lines: collisions per controller for starts inside and outside the mouth."""
+    out = ["| controller | collided, start inside | collided, start outside |", "|---|---|---|"]
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        cells = []
+        for where in ("inside", "outside"):
+            rr = [r for r in rows if r["controller"] == name and r["start"] == where]
+            cells.append(f"{sum(r['collided'] == 'True' for r in rr)} / {len(rr)}")
+        out.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    return out
+
+
 def worst_figure(rows: list[dict[str, str]], path: Path, k: int = 4) -> list[str]:
     """Rerun the ``k`` hint-nn episodes of least clearance alone and draw them."""
     import matplotlib
@@ -349,7 +361,7 @@ def report(out: Path, elapsed: float, compare: list[str] | None = None) -> None:
         "(independent check)`: a brute-force distance between every link and every wall at "
         "every recorded pose and poses interpolated between them (this script, no hintik "
         "geometry). Depth: along the tube's axis from the start.", "",
-        *summary(rows), "",
+        *summary(rows), "", *by_start(rows), "",
         f"![worst cases](safety_worst.png): the {len(worst)} `hint-nn` episodes of least "
         f"clearance ({', '.join(worst)}), rerun alone: walls black, arm every tenth of the "
         "run (dark to light), the plan red.", "",
