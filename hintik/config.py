@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from hintik.errors import ConfigError
@@ -31,6 +31,10 @@ class RunConfig:
         tracking_tol: [m] the guard's limit on |p_d - p| after a step.
         cone_margin: fraction of d_r / 2 an inside link may stray from the path (guard).
         hysteresis: [m] of the inside/outside decision (r of the paper).
+        scan_memory: the guard also keeps every link one ray spacing (``sensor.max_range
+            * sensor.step``) from the wall points of the robot's recent scans
+            (``clearance``; hint controllers, with the cone). Off by default for now:
+            :meth:`with_safety` turns it on with the planner's corridor.
         guard: apply the guard (``tracking``, ``joint_step``, ``joint_limit``, ``cone``);
             ``False`` runs a controller as it is, ended only by reach, divergence,
             collision or the step limit: how the paper's variants are measured.
@@ -53,6 +57,7 @@ class RunConfig:
     hysteresis: float = 0.01
     guard: bool = True
     seed: int = 0
+    scan_memory: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not (
@@ -65,3 +70,13 @@ class RunConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"{name} must be a finite positive number, got {v!r}")
+
+    def with_safety(self) -> RunConfig:
+        """These settings with the safety measures of issue 12 on (opt-in while they cost
+        depth and speed; ``docs/safety.md``): the planner's corridor check
+        (``planner.corridor = cone_margin``: a segment the latest scan shows blocked within
+        the corridor the links need is shortened or a ``dead_end``, a turn sharper than the
+        longest link can follow is a ``sharp_turn``) and the scan memory (the guard keeps
+        every link off the wall points the recent scans hit: ``clearance``)."""
+        return replace(self, planner=replace(self.planner, corridor=self.cone_margin),
+                       scan_memory=True)

@@ -54,7 +54,7 @@ def as_written_config() -> RunConfig:
     return RunConfig(
         controller="hint-nn-paper",
         hint="fuzzy-paper",
-        planner=PlannerConfig(kind="bisector"),
+        planner=PlannerConfig(kind="bisector", corridor=None),
         guard=False,
     )
 
