@@ -27,7 +27,8 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
-from hintik.errors import OutputError, SpaceError, resolve_file, shown
+from hintik._io import write_json
+from hintik.errors import SpaceError, resolve_file, shown
 from hintik.spaces.pipe import Pipe
 
 __all__ = ["Space", "SpaceBatch", "tube", "turtle_centerline", "bundled_spaces", "resolve_space"]
@@ -214,12 +215,7 @@ class Space:
 
     def save(self, path: str | Path) -> Path:
         """Write the space as JSON; raises :class:`OutputError` if it cannot."""
-        p = Path(path)
-        try:
-            p.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
-        except OSError as exc:
-            raise OutputError(f"{p}: cannot write ({exc.strerror})") from None
-        return p
+        return write_json(path, self.to_dict())
 
     # -------------------------------------------------------------- geometry
     def walls_tensor(

@@ -20,7 +20,6 @@ False on a planar :class:`hintik.space.Space`) or ``space.kind`` (``"pipe"`` /
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -30,7 +29,8 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 
-from hintik.errors import OutputError, SpaceError, shown
+from hintik._io import write_json
+from hintik.errors import SpaceError, shown
 
 __all__ = ["Pipe", "PipeBatch", "pipe", "pipe_from_turns", "turns_centerline"]
 
@@ -176,12 +176,7 @@ class Pipe:
 
     def save(self, path: str | Path) -> Path:
         """Write the pipe as JSON; raises :class:`OutputError` if it cannot."""
-        p = Path(path)
-        try:
-            p.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
-        except OSError as exc:
-            raise OutputError(f"{p}: cannot write ({exc.strerror})") from None
-        return p
+        return write_json(path, self.to_dict())
 
 
 def pipe(
