@@ -252,6 +252,18 @@ def _wall_at(a: torch.Tensor, b: torch.Tensor, m: torch.Tensor, at: torch.Tensor
     return mb + slope * (at - ma), slope, cnt > 0
 
 
+def _along_across(scan: Scan, start: torch.Tensor, u: torch.Tensor
+                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The scan's points relative to ``start`` ``(B, 3)``: along the unit ``u`` ``(B, 3)``
+    and across it (along ``n``, ``u`` turned left in the plane), each ``(B, H)``;
+    ``(B, H)`` bool, which of them are hits; and ``n`` ``(B, 3)``."""
+    pts = scan.points.reshape(scan.points.shape[0], -1, 3)
+    hit = scan.hit.reshape(pts.shape[0], -1)
+    n = torch.stack([-u[:, 1], u[:, 0], torch.zeros_like(u[:, 0])], dim=-1)
+    rel = pts - start[:, None, :]
+    return (rel * u[:, None, :]).sum(-1), (rel * n[:, None, :]).sum(-1), hit, n
+
+
 def _free_length(scan: Scan, start: torch.Tensor, u: torch.Tensor, standoff: float
                  ) -> torch.Tensor:
     """Longest segment from ``start`` along ``u`` whose end keeps ``standoff`` from every hit.
@@ -259,12 +271,7 @@ def _free_length(scan: Scan, start: torch.Tensor, u: torch.Tensor, standoff: flo
     A hit at ``(a, b)`` (along, across u) with ``|b| < standoff`` ahead of the start
     bounds the length by ``a - sqrt(standoff^2 - b^2)``.
     """
-    pts = scan.points.reshape(scan.points.shape[0], -1, 3)
-    hit = scan.hit.reshape(pts.shape[0], -1)
-    n = torch.stack([-u[:, 1], u[:, 0], torch.zeros_like(u[:, 0])], dim=-1)
-    rel = pts - start[:, None, :]
-    a = (rel * u[:, None, :]).sum(-1)
-    b = (rel * n[:, None, :]).sum(-1)
+    a, b, hit, _ = _along_across(scan, start, u)
     near = hit & (b.abs() < standoff) & (a > 0)
     bound = a - torch.sqrt((standoff**2 - b * b).clamp_min(0))
     return torch.where(near, bound, torch.full_like(bound, math.inf)).amin(-1)
@@ -282,12 +289,7 @@ def _corridor_length(scan: Scan, start: torch.Tensor, u: torch.Tensor, length: t
     ``a``, those beside or behind it whose disc the start is in must be left: the
     length is then at least ``a + s``.
     """
-    pts = scan.points.reshape(scan.points.shape[0], -1, 3)
-    hit = scan.hit.reshape(pts.shape[0], -1)
-    n = torch.stack([-u[:, 1], u[:, 0], torch.zeros_like(u[:, 0])], dim=-1)
-    rel = pts - start[:, None, :]
-    a = (rel * u[:, None, :]).sum(-1)
-    b = (rel * n[:, None, :]).sum(-1)
+    a, b, hit, _ = _along_across(scan, start, u)
     near = hit & (b.abs() < w[:, None])
     s = torch.sqrt((w[:, None] ** 2 - b * b).clamp_min(0))
     ahead = near & (a > 0)
@@ -322,12 +324,7 @@ def _center(
     diameter: torch.Tensor,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Direction and length to the middle of the walls seen around the segment's end."""
-    pts = scan.points.reshape(scan.points.shape[0], -1, 3)
-    hit = scan.hit.reshape(pts.shape[0], -1)
-    n = torch.stack([-u[:, 1], u[:, 0], torch.zeros_like(u[:, 0])], dim=-1)
-    rel = pts - start[:, None, :]
-    a = (rel * u[:, None, :]).sum(-1)
-    b = (rel * n[:, None, :]).sum(-1)
+    a, b, hit, n = _along_across(scan, start, u)
     band = hit & ((a - length[:, None]).abs() <= config.lookahead)
     left, sl, has_l = _wall_at(a, b, band & (b > 0), length)
     right, sr, has_r = _wall_at(a, -b, band & (b < 0), length)
