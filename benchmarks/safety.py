@@ -38,6 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a check
 
 from hintik.arm import Arm  # noqa: E402
 from hintik.loop import RunConfig, simulate  # noqa: E402
+from hintik.plot import draw_episode  # noqa: E402
 from hintik.random_tubes import RandomTubeConfig, random_episode  # noqa: E402
 from hintik.space import Space  # noqa: E402
 
@@ -252,6 +253,13 @@ def by_start(rows: list[dict[str, str]]) -> list[str]:
     return out
 
 
+def _draw(ax: Any, ro: Any, space: Space, title: str) -> None:
+    """One episode of a figure: walls, the arm every tenth of the run, the plan, the
+    contact (:func:`hintik.plot.draw_episode`)."""
+    ep = ro.episode(0)
+    draw_episode(ax, ep, space, every=max(1, len(ep.theta) // 10), title=title)
+
+
 def worst_figure(rows: list[dict[str, str]], path: Path, k: int = 4) -> list[str]:
     """Rerun the ``k`` hint-nn episodes of least clearance alone and draw them."""
     import matplotlib
@@ -269,18 +277,9 @@ def worst_figure(rows: list[dict[str, str]], path: Path, k: int = 4) -> list[str
         arm, i = Arm(r["arm"]), int(r["episode"])
         spaces, th0 = episodes(arm, ARMS.index(r["arm"]), i, 1, RandomTubeConfig())
         ro = simulate(arm, spaces, th0, SAFE, seeds=[i])
-        for w in spaces[0].walls:
-            ax.plot(w[:, 0], w[:, 1], "k-", lw=1.5)
-        T = int(ro.length[0])
-        for t in sorted({*range(0, T, max(1, T // 10)), T}):
-            p = ro.joints[0, t]
-            ax.plot(p[:, 0], p[:, 1], "-", color=plt.cm.viridis(t / max(T, 1)), lw=1)
-        pv = ro.path_vertices[0, : int(ro.path_count[0]) + 1]
-        ax.plot(pv[:, 0], pv[:, 1], "r.-", lw=1)
-        ax.set_aspect("equal")
-        ax.set_title(f"{r['arm']} r{i}: {ro.status[0]} {ro.reason[0]}\n{r['features']}, "
-                     f"start {r['start']}, clearance {float(r['min_clearance_mm']):.0f} mm",
-                     fontsize=8)
+        _draw(ax, ro, spaces[0],
+              f"{r['arm']} r{i}: {ro.status[0]} {ro.reason[0]}\n{r['features']}, "
+              f"start {r['start']}, clearance {float(r['min_clearance_mm']):.0f} mm")
         names.append(f"{r['arm']} r{i}")
     fig.tight_layout()
     fig.savefig(path, dpi=80)
@@ -310,19 +309,9 @@ def classes_figure(path: Path) -> None:
         spaces, th0 = episodes(arm, ARMS.index(robot), i, 1, RandomTubeConfig())
         for row, cfg in enumerate((BEFORE, SAFE)):
             ro = simulate(arm, spaces, th0, cfg, seeds=[i])
-            ax = axs[row, j]
-            for w in spaces[0].walls:
-                ax.plot(w[:, 0], w[:, 1], "k-", lw=1.5)
-            T = int(ro.length[0])
-            for t in sorted({*range(0, T, max(1, T // 10)), T}):
-                p = ro.joints[0, t]
-                ax.plot(p[:, 0], p[:, 1], "-", color=plt.cm.viridis(t / max(T, 1)), lw=1)
-            pv = ro.path_vertices[0, : int(ro.path_count[0]) + 1]
-            ax.plot(pv[:, 0], pv[:, 1], "r.-", lw=1)
-            ax.set_aspect("equal")
             when = "before" if row == 0 else "after"
-            ax.set_title(f"{robot} r{i} {when}: {ro.status[0]} {ro.reason[0]}\n{what}",
-                         fontsize=8)
+            _draw(axs[row, j], ro, spaces[0],
+                  f"{robot} r{i} {when}: {ro.status[0]} {ro.reason[0]}\n{what}")
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
