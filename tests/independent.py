@@ -129,3 +129,24 @@ def episode_clearance(joints: np.ndarray, walls: np.ndarray, substeps: int = 4,
     slack = sample_slack(joints, per_link) + move / 2
     k = int(np.argmin(c))
     return Clearance(value=float(c[k]), slack=float(slack), step=int(owner[k]))
+
+
+def segment_distance2(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray
+                      ) -> np.ndarray:
+    """Squared 2-D distances between the segments p0-p1 and q0-q1 (``(..., 2)`` each,
+    broadcast): 0 where they cross, else the least of the four point-to-segment ones."""
+    def pt(x, a, b):
+        d = b - a
+        t = np.clip(((x - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0, 1)
+        e = x - (a + t[..., None] * d)
+        return (e * e).sum(-1)
+
+    u, v, w = p1 - p0, q1 - q0, q0 - p0
+    den = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+    safe = np.where(np.abs(den) > 1e-300, den, 1.0)
+    t = (w[..., 0] * v[..., 1] - w[..., 1] * v[..., 0]) / safe
+    s = (w[..., 0] * u[..., 1] - w[..., 1] * u[..., 0]) / safe
+    cross = (np.abs(den) > 1e-300) & (t >= 0) & (t <= 1) & (s >= 0) & (s <= 1)
+    d2 = np.minimum(np.minimum(pt(p0, q0, q1), pt(p1, q0, q1)),
+                    np.minimum(pt(q0, p0, p1), pt(q1, p0, p1)))
+    return np.where(cross, 0.0, d2)

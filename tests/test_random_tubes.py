@@ -9,6 +9,7 @@ from collections import Counter
 import numpy as np
 import pytest
 import torch
+from independent import segment_distance2
 
 from hintik.arm import Arm
 from hintik.loop import RunConfig, simulate
@@ -178,7 +179,7 @@ def _contacts(robot: str, k: int, episodes: list[int], cfg: RandomTubeConfig | N
     for b, (sp, _) in enumerate(eps):
         joints = r.joints[b, : int(r.length[b]) + 1, :, :2]
         walls = sp.walls[:, :, :2]
-        d2 = _vec_dist2(joints[:, :-1, None], joints[:, 1:, None],
+        d2 = segment_distance2(joints[:, :-1, None], joints[:, 1:, None],
                         walls[None, None, :, 0], walls[None, None, :, 1])
         out.append((robot, episodes[b], sp.extra["features"], r.status[b], float(d2.min())))
     return out
@@ -207,22 +208,3 @@ def test_random_episodes_inside_no_contact():
     for robot, i, f, status, d2 in sample:  # every contact is reported
         assert (d2 <= 0) == (status == "collided"), (robot, i, f, status, d2)
     assert [row[:3] for row in sample if row[4] <= 0] == []
-
-
-def _vec_dist2(p0, p1, q0, q1):
-    """Squared 2-D segment distances, broadcast (numpy only)."""
-    def pt(x, a, b):
-        d = b - a
-        t = np.clip(((x - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0, 1)
-        e = x - (a + t[..., None] * d)
-        return (e * e).sum(-1)
-
-    u, v, w = p1 - p0, q1 - q0, q0 - p0
-    den = u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
-    safe = np.where(np.abs(den) > 1e-300, den, 1.0)
-    t = (w[..., 0] * v[..., 1] - w[..., 1] * v[..., 0]) / safe
-    s = (w[..., 0] * u[..., 1] - w[..., 1] * u[..., 0]) / safe
-    cross = (np.abs(den) > 1e-300) & (t >= 0) & (t <= 1) & (s >= 0) & (s <= 1)
-    d2 = np.minimum(np.minimum(pt(p0, q0, q1), pt(p1, q0, q1)),
-                    np.minimum(pt(q0, p0, p1), pt(q1, p0, p1)))
-    return np.where(cross, 0.0, d2)
