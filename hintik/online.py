@@ -241,20 +241,6 @@ class RobotState(Rows):
             (the guard's :class:`~hintik.guard.Seen`; None without it).
     """
 
-    def remember(self, scan: Scan, index: torch.Tensor) -> None:
-        """Keep the hits of ``scan`` (of the episodes ``index``) in place of the oldest."""
-        if self.seen is None or self.seen_mask is None or self.seen_count is None:
-            return
-        pts = scan.points.reshape(index.shape[0], -1, 3)
-        hit = scan.hit.reshape(index.shape[0], -1)
-        H = pts.shape[1]
-        K = self.seen.shape[1] // H
-        slot = (self.seen_count[index] % K)[:, None] * H + torch.arange(H, device=index.device)
-        rows = index[:, None].expand(-1, H)
-        self.seen = self.seen.index_put((rows, slot), pts)
-        self.seen_mask = self.seen_mask.index_put((rows, slot), hit)
-        self.seen_count = self.seen_count.index_add(0, index, torch.ones_like(index))
-
     theta: torch.Tensor
     kin: Kinematics
     path: Path
@@ -291,6 +277,19 @@ class RobotState(Rows):
         else:
             self.reason = torch.where(where, reason, self.reason)
 
+    def remember(self, scan: Scan, index: torch.Tensor) -> None:
+        """Keep the hits of ``scan`` (of the episodes ``index``) in place of the oldest."""
+        if self.seen is None or self.seen_mask is None or self.seen_count is None:
+            return
+        pts = scan.points.reshape(index.shape[0], -1, 3)
+        hit = scan.hit.reshape(index.shape[0], -1)
+        H = pts.shape[1]
+        K = self.seen.shape[1] // H
+        slot = (self.seen_count[index] % K)[:, None] * H + torch.arange(H, device=index.device)
+        rows = index[:, None].expand(-1, H)
+        self.seen = self.seen.index_put((rows, slot), pts)
+        self.seen_mask = self.seen_mask.index_put((rows, slot), hit)
+        self.seen_count = self.seen_count.index_add(0, index, torch.ones_like(index))
 
 
 # ---------------------------------------------------------------- the stages
