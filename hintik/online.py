@@ -25,11 +25,12 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import torch
 
+from hintik._rows import Rows
 from hintik.arm import Arm, Kinematics
 from hintik.config import RunConfig
 from hintik.controllers.base import Controller, StepInput, StepOutput, make_controller
@@ -169,34 +170,6 @@ class Setup:
             task_dims=arm.task_dims,
             samples=torch.linspace(0, 1, 9, dtype=dtype, device=dev),
         )
-
-
-class Rows:
-    """A dataclass of per-episode state whose rows are cut together by :meth:`keep`.
-
-    Every field holds one row per episode of the batch: a tensor (its first dimension),
-    an object with ``rows(index)`` returning the kept rows (:class:`~hintik.arm.Kinematics`,
-    :class:`~hintik.planner.Path`), an object with an in-place ``keep(index)`` (a
-    controller, a hint generator, the sensor, a cache), or ``None``. Anything else is an
-    error, so a forgotten piece of state cannot silently keep the rows of finished
-    episodes.
-    """
-
-    def keep(self, index: torch.Tensor) -> None:
-        """Keep the rows ``index`` (``(B',)`` long) of every field."""
-        for f in fields(self):  # type: ignore[arg-type]
-            v = getattr(self, f.name)
-            if v is None:
-                continue
-            if isinstance(v, torch.Tensor):
-                setattr(self, f.name, v[index])
-            elif hasattr(v, "rows"):
-                setattr(self, f.name, v.rows(index))
-            elif hasattr(v, "keep"):
-                v.keep(index)
-            else:
-                raise TypeError(f"{type(self).__name__}.{f.name}: cannot cut the rows of a "
-                                f"{type(v).__name__}")
 
 
 class PathWindow:

@@ -29,7 +29,9 @@ import torch
 
 from hintik._io import write_json
 from hintik.errors import SpaceError, resolve_file, shown
+from hintik.spaces.centerline import depth_along
 from hintik.spaces.pipe import Pipe
+from hintik.world import WallWorld
 
 __all__ = ["Space", "SpaceBatch", "tube", "turtle_centerline", "bundled_spaces", "resolve_space"]
 
@@ -218,6 +220,16 @@ class Space:
         return write_json(path, self.to_dict())
 
     # -------------------------------------------------------------- geometry
+    @classmethod
+    def world_batch(cls, spaces: Sequence[Space], dtype: torch.dtype = torch.float64,
+                    device: torch.device | str | None = None, *, planar_arm: bool = False
+                    ) -> WallWorld:
+        """The :class:`~hintik.world.WallWorld` of one space per episode (walls padded);
+        ``planar_arm``: the arm moves in z = 0, so walls in z = 0 use the 2-D kernel."""
+        sb = SpaceBatch.build(list(spaces), len(spaces), dtype, device)
+        planar = planar_arm and bool((sb.walls[..., 2] == 0).all())
+        return WallWorld(walls=sb.walls, mask=sb.mask, planar=planar)
+
     def walls_tensor(
         self, dtype: torch.dtype = torch.float64, device: torch.device | str | None = None
     ) -> torch.Tensor:
@@ -232,19 +244,7 @@ class Space:
         """
         if self.centerline is None:
             raise SpaceError(f"space {self.name!r} has no centerline")
-        c = self.centerline
-        seg = np.diff(c, axis=0)
-        L = np.linalg.norm(seg, axis=1)
-        cum = np.concatenate([[0.0], np.cumsum(L)])
-        p = np.asarray(points)[..., None, :]
-        t = ((p - c[:-1]) * seg).sum(-1) / np.maximum(L**2, 1e-24)
-        t_lo = np.where(np.arange(len(L)) == 0, -np.inf, 0.0)
-        t_hi = np.where(np.arange(len(L)) == len(L) - 1, np.inf, 1.0)
-        tc = np.clip(t, t_lo, t_hi)
-        dist = np.linalg.norm(p - (c[:-1] + tc[..., None] * seg), axis=-1)
-        k = dist.argmin(-1)
-        tk = np.take_along_axis(tc, k[..., None], -1)[..., 0]
-        return cum[k] + tk * L[k]
+        return depth_along(self.centerline, points)
 
 
 def turtle_centerline(

@@ -31,6 +31,8 @@ import torch
 
 from hintik._io import write_json
 from hintik.errors import SpaceError, shown
+from hintik.spaces.centerline import depth_along
+from hintik.world import PipeWorld
 
 __all__ = ["Pipe", "PipeBatch", "pipe", "pipe_from_turns", "turns_centerline"]
 
@@ -177,6 +179,19 @@ class Pipe:
     def save(self, path: str | Path) -> Path:
         """Write the pipe as JSON; raises :class:`OutputError` if it cannot."""
         return write_json(path, self.to_dict())
+
+    @classmethod
+    def world_batch(cls, pipes: Sequence[Pipe], dtype: torch.dtype = torch.float64,
+                    device: torch.device | str | None = None, *, planar_arm: bool = False
+                    ) -> PipeWorld:
+        """The :class:`~hintik.world.PipeWorld` of one pipe per episode."""
+        pb = PipeBatch.build(list(pipes), len(pipes), dtype, device)
+        return PipeWorld(centerline=pb.centerline, mask=pb.mask, radius=pb.radius)
+
+    def depth_along(self, points: np.ndarray) -> np.ndarray:
+        """Arc length [m] along the centerline of the projection of ``points`` ``(..., 3)``
+        (negative before the mouth), as :meth:`hintik.Space.depth_along`."""
+        return depth_along(self.centerline, points)
 
 
 def pipe(

@@ -1,0 +1,160 @@
+"""What the simulator knows of a batch of spaces: ray casting and clearance, one kind each.
+
+A :class:`World` is the simulator's (and the evaluation's) view of B spaces; no
+controller, planner or hint generator ever holds one. Every kind answers the same two
+questions, batched over its B rows:
+
+* :meth:`World.cast`: the range along each ray to the first surface (the exploring
+  sensor's measurement, eqs. 41-42, before the sensor's maximum range clamps it);
+* :meth:`World.clearance`: a lower bound of the distance between the arm's link
+  segments and the solid, ``<= 0`` where a link touches or crosses it. The certified
+  check between steps (:func:`hintik.metrics.swept_clearance`) needs nothing more.
+
+Kinds:
+
+* :class:`WallWorld`: the planar spaces (wall segments extruded along z), exact.
+* :class:`PipeWorld`: round pipes (:mod:`hintik.spaces.pipe`), analytic ray casting,
+  clearance sampled along each link with the Lipschitz margin (a lower bound).
+* ``MeshWorld`` (:mod:`hintik.spaces.mesh`): triangle meshes.
+
+:func:`world_of` builds the world of a batch of spaces; one batch holds one kind.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, fields, replace
+from typing import Any, ClassVar
+
+import torch
+
+from hintik.errors import SpaceError
+from hintik.geometry import cast_rays
+from hintik.metrics import clearance
+from hintik.spaces.pipe_geometry import cast_rays_pipe, pipe_clearance
+
+__all__ = ["World", "WallWorld", "PipeWorld", "world_of"]
+
+
+class World:
+    """The batched geometry of B spaces (the simulator's side); see the module docstring.
+
+    Subclasses are frozen dataclasses whose tensor fields have one row per episode;
+    :meth:`rows` cuts them (other fields are shared by every row).
+    """
+
+    kind: ClassVar[str] = ""
+
+    @property
+    def batch(self) -> int:
+        for f in fields(self):  # type: ignore[arg-type]
+            v = getattr(self, f.name)
+            if isinstance(v, torch.Tensor):
+                return v.shape[0]
+        raise TypeError(f"{type(self).__name__} has no per-episode tensor")
+
+    def rows(self, index: torch.Tensor) -> World:
+        """The world of the episodes ``index`` (``(B',)`` long)."""
+        return replace(self, **{  # type: ignore[type-var]
+            f.name: v[index] for f in fields(self)  # type: ignore[arg-type]
+            if isinstance(v := getattr(self, f.name), torch.Tensor)
+        })
+
+    def cast(self, origin: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
+        """Range along each ray to the first surface.
+
+        Args:
+            origin: ``(B, 3)`` [m] ray origins (the sensor, in free space).
+            direction: ``(B, R, 3)`` unit directions.
+
+        Returns:
+            ``(B, R)`` [m], ``inf`` where the ray meets nothing.
+        """
+        raise NotImplementedError
+
+    def clearance(self, points: torch.Tensor) -> torch.Tensor:
+        """``(B,)`` [m] a lower bound of the distance between the link segments of
+        ``points`` ``(B, F, 3)`` (consecutive frame origins) and the solid; ``<= 0`` where
+        a link touches or crosses it."""
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class WallWorld(World):
+    """Planar spaces: wall segments ``(B, W, 2, 3)`` extruded along z.
+
+    Attributes:
+        walls: ``(B, W, 2, 3)`` [m]; mask: ``(B, W)`` bool (False: padding) or None.
+        planar: every link lies in z = 0 with the walls (the 2-D clearance kernel).
+    """
+
+    walls: torch.Tensor
+    mask: torch.Tensor | None
+    planar: bool = False
+
+    kind: ClassVar[str] = "planar"
+
+    def cast(self, origin: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
+        # the walls are vertical: cast_rays' parameter is already the length along the
+        # (unit) 3-D ray; a vertical ray never meets one
+        r = cast_rays(origin, direction, self.walls, self.mask, math.inf)
+        across = torch.linalg.vector_norm(direction[..., :2], dim=-1)
+        return torch.where(across > 1e-9, r, torch.full_like(r, math.inf))
+
+    def clearance(self, points: torch.Tensor) -> torch.Tensor:
+        return clearance(points, self.walls, self.mask, planar=self.planar)
+
+
+@dataclass(frozen=True)
+class PipeWorld(World):
+    """Round pipes (:class:`hintik.spaces.pipe.Pipe`), analytic.
+
+    Attributes:
+        centerline: ``(B, S + 1, 3)`` [m]; mask: ``(B, S)`` bool (False: padding).
+        radius: ``(B,)`` [m].
+        samples: points per link for the clearance (both ends included); the result
+            subtracts half their spacing, so it is a lower bound over the whole link.
+    """
+
+    centerline: torch.Tensor
+    mask: torch.Tensor | None
+    radius: torch.Tensor
+    samples: int = 17
+
+    kind: ClassVar[str] = "pipe"
+
+    def cast(self, origin: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
+        return cast_rays_pipe(origin, direction, self.centerline, self.mask, self.radius,
+                              math.inf)
+
+    def clearance(self, points: torch.Tensor) -> torch.Tensor:
+        return pipe_clearance(points, self.centerline, self.mask, self.radius,
+                              samples=self.samples)
+
+
+def _kind(space: Any) -> str:
+    return str(getattr(space, "kind", "planar"))
+
+
+def world_of(spaces: Sequence[Any], dtype: torch.dtype = torch.float64,
+             device: torch.device | str | None = None, *, planar_arm: bool = False) -> World:
+    """The :class:`World` of B spaces, one per episode, all of one kind.
+
+    Each space type builds its own batch (``world_batch``): ``Space`` a
+    :class:`WallWorld`, ``Pipe`` a :class:`PipeWorld`, ``Mesh`` a ``MeshWorld``.
+
+    Args:
+        spaces: ``Space``, ``Pipe`` or ``Mesh`` objects, one per episode.
+        planar_arm: the arm moves in z = 0 (walls in z = 0 then use the 2-D kernel).
+    """
+    spaces = list(spaces)
+    if not spaces:
+        raise SpaceError("no spaces given")
+    kinds = sorted({_kind(s) for s in spaces})
+    if len(kinds) > 1:
+        names = ", ".join(f"{k} ({next(s.name for s in spaces if _kind(s) == k)!r})"
+                          for k in kinds)
+        raise SpaceError(f"one batch holds spaces of one kind; got {names}: simulate "
+                         "them in separate calls")
+    return type(spaces[0]).world_batch(spaces, dtype, device, planar_arm=planar_arm)
