@@ -34,7 +34,6 @@ from hintik.planner import PlannerConfig
 from hintik.plot import episode_title, plot_episode, plot_example32
 from hintik.scenarios import PAPER_SCENARIOS, Scenario
 from hintik.space import Space
-from hintik.spaces.pipe import Pipe
 
 __all__ = ["reproduce", "as_written_config", "format_table", "PAPER_RESULTS", "AS_WRITTEN"]
 
@@ -91,8 +90,8 @@ def _run_scenario(key: str, sc: Scenario, out: Path, max_steps: int | None) -> d
     """The default and the as-written run of one scenario, their figures, their metrics."""
     arm = Arm(sc.robot)
     space = Space.load(sc.space)
-    if isinstance(space, Pipe):
-        raise SpaceError(f"{sc.space}: a round pipe; the paper's scenarios are planar")
+    if not isinstance(space, Space):  # a round pipe or a mesh
+        raise SpaceError(f"{sc.space}: {space.label}; the paper's scenarios are planar")
     th0 = np.radians(sc.theta0_deg)
     entry: dict[str, Any] = {}
     for variant, cfg in (("default", RunConfig()), ("as_written", as_written_config())):

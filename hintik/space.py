@@ -30,6 +30,7 @@ import torch
 from hintik._io import write_json
 from hintik.errors import SpaceError, resolve_file, shown
 from hintik.spaces.centerline import depth_along
+from hintik.spaces.mesh import Mesh
 from hintik.spaces.pipe import Pipe
 from hintik.world import WallWorld
 
@@ -127,21 +128,32 @@ class Space:
     extra: dict[str, Any] = field(default_factory=dict)
     start_poses: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
-    #: a planar space (walls); a :class:`hintik.spaces.pipe.Pipe` has ``is_pipe = True``
+    #: a planar space (walls); the 3-D kinds (:class:`hintik.spaces.pipe.Pipe`,
+    #: :class:`hintik.spaces.mesh.Mesh`) have ``is_pipe = True``
     is_pipe: ClassVar[bool] = False
     kind: ClassVar[str] = "planar"
+    #: how a refusal names the kind
+    label: ClassVar[str] = "a planar space"
 
     # -------------------------------------------------------------- I/O
     @classmethod
-    def from_dict(cls, data: Any, where: str = "<space>") -> Space | Pipe:
+    def from_dict(cls, data: Any, where: str = "<space>", *,
+                  folder: str | Path | None = None) -> Space | Pipe | Mesh:
         """Validate a decoded JSON object; raises :class:`SpaceError` naming the field.
 
-        An object with a ``pipe`` key is a round pipe: a :class:`Pipe` comes back.
+        An object with a ``pipe`` key is a round pipe: a :class:`Pipe` comes back; one
+        with a ``mesh`` key a triangle mesh (:class:`Mesh`), its file read from
+        ``folder`` (the JSON file's folder; ``None``: the current directory) when the
+        path is relative.
         """
         if not isinstance(data, dict):
             raise SpaceError(f"{where}: a space must be a JSON object")
+        if "pipe" in data and "mesh" in data:
+            raise SpaceError(f"{where}: a space is a pipe or a mesh: remove 'pipe' or 'mesh'")
         if "pipe" in data:
             return Pipe.from_dict(data, where)
+        if "mesh" in data:
+            return Mesh.from_dict(data, where, folder=folder)
         if "walls" not in data:
             raise SpaceError(f"{where}: missing field 'walls'")
         if "diameter" not in data:
@@ -174,10 +186,11 @@ class Space:
                    start_poses=poses)
 
     @classmethod
-    def load(cls, path: str | Path) -> Space | Pipe:
+    def load(cls, path: str | Path) -> Space | Pipe | Mesh:
         """Load a space file, or a bundled space by name (``"bend45"``).
 
-        A round pipe's file (a ``pipe`` key) gives a :class:`Pipe` (``is_pipe``).
+        A round pipe's file (a ``pipe`` key) gives a :class:`Pipe`, a mesh's (a ``mesh``
+        key, its file relative to the JSON's folder) a :class:`Mesh` (both ``is_pipe``).
         """
         p = resolve_space(path)
         where = shown(p)
@@ -194,7 +207,7 @@ class Space:
         except (ValueError, RecursionError) as exc:  # digit limits, nesting too deep
             msg = shown(str(exc).splitlines()[0] if str(exc) else type(exc).__name__, 80)
             raise SpaceError(f"{where}: not JSON ({msg})") from None
-        return cls.from_dict(data, where)
+        return cls.from_dict(data, where, folder=p.parent)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON object of the file format (2-D points where z = 0)."""

@@ -17,7 +17,6 @@ from hintik.loop import RunConfig
 from hintik.machine import check_device
 from hintik.planner import PLANNERS, PlannerConfig
 from hintik.space import Space
-from hintik.spaces.pipe import Pipe
 from hintik.timing import DTYPES, BenchResult, bench
 
 __all__ = ["add_parser"]
@@ -48,8 +47,8 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     check_device(a.device, types=("cpu", "cuda"))
     arm = Arm(a.robot)
     space = Space.load(a.space)
-    if isinstance(space, Pipe):
-        raise SpaceError(f"{shown(a.space)}: a round pipe; `hintik bench` simulates "
+    if not isinstance(space, Space):  # a round pipe or a mesh
+        raise SpaceError(f"{shown(a.space)}: {space.label}; `hintik bench` simulates "
                          "planar spaces only so far")
     text = a.theta0 if a.theta0 is not None else suggested_theta0(arm, space)
     th = np.radians(theta0(text, arm.dof))

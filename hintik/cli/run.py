@@ -23,7 +23,6 @@ from hintik.planner import PLANNERS, PlannerConfig
 from hintik.plot import plot_episode, plot_hints
 from hintik.sensor import SensorConfig
 from hintik.space import Space
-from hintik.spaces.pipe import Pipe
 
 __all__ = ["add_parser"]
 
@@ -191,8 +190,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
     check_device(a.device)
     arm = Arm(a.robot, end_link=a.end_link)
     space = Space.load(a.space)
-    if isinstance(space, Pipe):
-        raise SpaceError(f"{shown(a.space)}: a round pipe; `hintik run` simulates "
+    if not isinstance(space, Space):  # a round pipe or a mesh
+        raise SpaceError(f"{shown(a.space)}: {space.label}; `hintik run` simulates "
                          "planar spaces only so far")
     th = _theta0(a.theta0, arm, space, a.space)
     out = _writable(a.out, "--out", ".npz")

@@ -120,6 +120,8 @@ class Pipe:
 
     is_pipe: ClassVar[bool] = True
     kind: ClassVar[str] = "pipe"
+    #: how a refusal names the kind
+    label: ClassVar[str] = "a round pipe"
 
     @property
     def radius(self) -> float:

@@ -12,7 +12,6 @@ import torch
 from hintik.arm import Arm, bundled_robots
 from hintik.errors import ConfigError, SpaceError
 from hintik.space import Space
-from hintik.spaces.pipe import Pipe
 
 __all__: list[str] = []
 
@@ -56,8 +55,8 @@ class _Cache:
             p = Path(name)
             local = p if p.is_absolute() else self.base_dir / p
             space = Space.load(local if local.is_file() else name)
-            if isinstance(space, Pipe):
-                raise SpaceError(f"space {name!r}: a round pipe; sweeps simulate planar spaces "
+            if not isinstance(space, Space):  # a round pipe or a mesh
+                raise SpaceError(f"space {name!r}: {space.label}; sweeps simulate planar spaces "
                                  "only so far")
             self.files[name] = space
         return self.files[name]
