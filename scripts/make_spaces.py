@@ -8,7 +8,10 @@ that start pose (``start_poses``, [deg]) for its robot.
 The round pipes (``pipe_*``, issue 13) have their mouths in front of spatial7
 (base at the origin, reach 1.32 m) at ``PIPE_MOUTH``, their first leg along +x;
 they suggest no start pose yet (spatial arms in pipes are the next issue's work).
-Run:
+The mesh duct (``mesh_duct``: a JSON file and its binary STL) is
+:func:`hintik.spaces.mesh.mesh_from_pipe` around a pipe with the same mouth and a
+round 90 deg bend, its bulkhead a disc of 2 m about the mouth (wider than spatial7
+can reach around) and its far end closed. Run:
 
     python scripts/make_spaces.py
 """
@@ -20,10 +23,12 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import trimesh
 
 from hintik.arm import Arm
 from hintik.scenarios import START_POSES
 from hintik.space import tube, turtle_centerline
+from hintik.spaces.mesh import mesh_from_pipe
 from hintik.spaces.pipe import pipe, pipe_from_turns
 
 OUT = Path(__file__).resolve().parent.parent / "hintik" / "data" / "spaces"
@@ -80,6 +85,22 @@ def write_pipes() -> None:
     elbow.save(OUT / "pipe_elbow.json")
 
 
+#: the mesh duct: 0.4 m straight, a 90 deg left bend of radius 0.3 m in six 15 deg
+#: chords, 1.2 m straight, closed; 32 sides (608 triangles)
+_CHORD = 2 * 0.3 * float(np.sin(np.radians(7.5)))
+DUCT = ([("z", 0.0, 0.4), ("z", 7.5, _CHORD)] + [("z", 15.0, _CHORD)] * 5
+        + [("z", 7.5, 1.2)])
+
+
+def write_meshes() -> None:
+    """The mesh duct: its JSON file and the binary STL it names (float32 vertices)."""
+    duct = mesh_from_pipe(pipe_from_turns(PIPE_MOUTH, DUCT, 0.25), sections=32,
+                          bulkhead=2.0, cap_end=True, name="mesh_duct")
+    trimesh.Trimesh(duct.vertices, duct.faces, process=False).export(OUT / "mesh_duct.stl")
+    (OUT / "mesh_duct.json").write_text(json.dumps(duct.to_dict("mesh_duct.stl"), indent=1)
+                                        + "\n")
+
+
 def mouth(robot: str) -> np.ndarray:
     arm = Arm(robot)
     th = torch.tensor(np.radians(START_POSES[robot]), dtype=torch.float64)
@@ -112,6 +133,7 @@ def main() -> None:
         )
         sp.save(OUT / f"{name}.json")
     write_pipes()
+    write_meshes()
     print(json.dumps({"written": len(list(OUT.glob("*.json"))), "dir": str(OUT)}))
 
 
