@@ -185,6 +185,8 @@ def test_cast_matches_trimesh_ray_queries(engine: str) -> None:
     Near a shared edge a float32 ray may slip between two triangles: with embree, 1 ray
     in 500 may disagree on hitting at all (none did in 20,000 here).
     """
+    if engine == "embree":
+        pytest.importorskip("embreex")
     rng = np.random.default_rng(3)
     blob = trimesh.creation.icosphere(subdivisions=3, radius=0.5)
     blob.vertices *= rng.uniform(0.8, 1.2, size=(len(blob.vertices), 1))
