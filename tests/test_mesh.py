@@ -292,6 +292,9 @@ def test_mesh_clearance_mixed_batch_equals_every_pair_and_coal() -> None:
     world = world_of(meshes)
     assert isinstance(world, MeshWorld) and world.triangles.shape[1] == len(duct.faces)
     got = world.clearance(_t(pts))
+    for probe in (1, 50):  # the upper bound's probes change the work, not the minimum
+        assert torch.equal(mesh_clearance(_t(pts), world.triangles, world.mask, probe=probe),
+                           got)
     for b, t in enumerate(tris):
         every = segment_triangle_distance(_t(pts[b, :-1, None]), _t(pts[b, 1:, None]),
                                           _t(t[None])).min()

@@ -38,7 +38,7 @@ import torch
 from hintik._io import write_json
 from hintik.errors import OutputError, SpaceError, one_line, shown
 from hintik.spaces.centerline import depth_along
-from hintik.spaces.mesh_geometry import cast_rays_mesh, mesh_clearance
+from hintik.spaces.mesh_geometry import cast_rays_mesh, mesh_clearance, triangle_bounds
 from hintik.spaces.pipe import Pipe, _diameter, _finite, _start_poses
 from hintik.world import World
 
@@ -57,21 +57,36 @@ class MeshWorld(World):
     """Triangle meshes (:class:`Mesh`): the walls are the triangles, either face.
 
     Attributes:
-        triangles: ``(B, T, 3, 3)`` [m]; padding rows repeat a real triangle.
+        triangles: ``(B, T, 3, 3)`` [m]; padding rows repeat a real triangle of their
+            row (so that no kernel needs the mask: a copy changes no minimum).
         mask: ``(B, T)`` bool, True for real triangles.
+        centroid, radius, normal, offset: the triangles' bounds for the clearance's
+            broad phase (:func:`~hintik.spaces.mesh_geometry.triangle_bounds`).
     """
 
     triangles: torch.Tensor
     mask: torch.Tensor
+    centroid: torch.Tensor
+    radius: torch.Tensor
+    normal: torch.Tensor
+    offset: torch.Tensor
 
     kind: ClassVar[str] = "mesh"
 
+    @classmethod
+    def of(cls, triangles: torch.Tensor, mask: torch.Tensor) -> MeshWorld:
+        """The world of padded ``triangles`` ``(B, T, 3, 3)`` (padding: copies of a real
+        triangle of the row) and their ``mask`` ``(B, T)``."""
+        c, r, n, off = triangle_bounds(triangles)
+        return cls(triangles=triangles, mask=mask, centroid=c, radius=r, normal=n, offset=off)
+
     def cast(self, origin: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
-        return cast_rays_mesh(origin, direction, self.triangles, self.mask, math.inf)
+        return cast_rays_mesh(origin, direction, self.triangles, None, math.inf)
 
     def clearance(self, points: torch.Tensor) -> torch.Tensor:
         """``(B,)`` [m] the exact unsigned distance of the links to the triangles."""
-        return mesh_clearance(points, self.triangles, self.mask)
+        return mesh_clearance(points, self.triangles, None, bounds=(
+            self.centroid, self.radius, self.normal, self.offset))
 
 
 def _trimesh() -> Any:
@@ -287,8 +302,8 @@ class Mesh:
             tri[b, : len(t)] = t
             tri[b, len(t):] = t[0]
             mask[b, : len(t)] = True
-        return MeshWorld(triangles=torch.as_tensor(tri, dtype=dtype, device=device),
-                         mask=torch.as_tensor(mask, device=device))
+        return MeshWorld.of(torch.as_tensor(tri, dtype=dtype, device=device),
+                            torch.as_tensor(mask, device=device))
 
     def depth_along(self, points: np.ndarray) -> np.ndarray:
         """Arc length [m] along the centerline of the projection of ``points`` ``(..., 3)``

@@ -8,7 +8,7 @@ the triangles themselves, both faces alike: a mesh has no inside or outside here
 * :func:`cast_rays_mesh`: the Möller–Trumbore test of every ray against every
   triangle, nearest ``t >= 0``. With the origin shared by the rays of an episode,
   the three determinants of the test are dot products of the ray direction with
-  per-triangle vectors (scalar triple products), one batched matrix product.
+  per-triangle vectors (scalar triple products): one batched matrix product.
 * :func:`segment_triangle_distance`: exact: 0 where the segment crosses (or touches)
   the triangle, else the least of the segment against the three edges and of the
   two end points against the triangle (two convex sets that do not meet are
@@ -16,9 +16,10 @@ the triangles themselves, both faces alike: a mesh has no inside or outside here
   edge of the triangle).
 * :func:`mesh_clearance`: the least :func:`segment_triangle_distance` over the
   links and the triangles, exact, with a broad phase that skips no pair that could
-  be nearest (a triangle lies in the ball about its centroid through its farthest
-  corner, so ``dist(link, centroid) - radius`` bounds its distance from below,
-  ``dist(link, centroid)`` from above).
+  be nearest: a lower bound of every pair's distance (the link's and the triangle's
+  bounding balls, the triangle's plane), an upper bound from the exact distance of
+  each link to its few best-bounded triangles, and the exact test on the pairs whose
+  lower bound is within it.
 
 Both work on blocks of rows and of triangles (:func:`hintik._chunks.row_blocks`),
 so that B = 4096 rays or links against thousands of triangles stays in memory.
@@ -34,7 +35,7 @@ from hintik._chunks import row_blocks
 from hintik.geometry import point_segment_distance, segment_distance
 
 __all__ = ["cast_rays_mesh", "point_triangle_distance", "segment_triangle_distance",
-           "mesh_clearance", "BLOCK_ELEMENTS"]
+           "mesh_clearance", "triangle_bounds", "BLOCK_ELEMENTS"]
 
 #: elements of one (rows, rays or links, triangles) array of a block (8 MiB in float64)
 BLOCK_ELEMENTS = 1 << 20
@@ -59,8 +60,7 @@ def _blocks(rows: int, per_row: int, per_triangle: int, T: int, device: torch.de
     return out
 
 
-def _ray_hits(origin: torch.Tensor, direction: torch.Tensor, tri: torch.Tensor,
-              mask: torch.Tensor | None) -> torch.Tensor:
+def _ray_hits(origin: torch.Tensor, direction: torch.Tensor, tri: torch.Tensor) -> torch.Tensor:
     """``(B, R)``: the nearest ``t >= 0`` of each ray over the triangles ``(B, T, 3, 3)``."""
     v0 = tri[:, :, 0]
     e1, e2 = tri[:, :, 1] - v0, tri[:, :, 2] - v0
@@ -70,16 +70,21 @@ def _ray_hits(origin: torch.Tensor, direction: torch.Tensor, tri: torch.Tensor,
     w = torch.stack([torch.linalg.cross(e2, e1, dim=-1), torch.linalg.cross(e2, s, dim=-1), q],
                     dim=1)  # (B, 3, T, 3)
     duv = torch.einsum("brk,bjtk->bjrt", direction, w)  # (B, 3, R, T)
-    det, u, v = duv[:, 0], duv[:, 1], duv[:, 2]
-    tn = _dot(e2, q)[:, None, :]  # t det, (B, 1, T)
-    scale = torch.linalg.vector_norm(w[:, 0], dim=-1)[:, None, :]  # |e1 x e2| (|d| = 1)
-    sg = torch.where(det < 0, -1.0, 1.0).to(det.dtype)
-    det, u, v, tn = det * sg, u * sg, v * sg, tn * sg  # det > 0 from here
-    hit = (det > _PARALLEL * scale) & (u >= 0) & (v >= 0) & (u + v <= det) & (tn >= 0)
-    if mask is not None:
-        hit = hit & mask[:, None, :]
-    t = tn / torch.where(hit, det, torch.ones_like(det))
-    return torch.where(hit, t, torch.full_like(t, math.inf)).amin(-1)
+    inv = duv[:, 0].reciprocal()  # a ray in the triangle's plane: inf, and nan below
+    u, v = duv[:, 1] * inv, duv[:, 2] * inv
+    t = _dot(e2, q)[:, None, :] * inv
+    hit = (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0)
+    return t.masked_fill_(~hit, math.inf).amin(-1)
+
+
+def _unmasked(triangles: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    """``triangles`` with each masked one replaced by its row's first real one (a copy
+    changes no minimum over the row)."""
+    if mask is None:
+        return triangles
+    first = mask.to(torch.int8).argmax(-1)  # (B,)
+    real = triangles[torch.arange(len(first), device=first.device), first]  # (B, 3, 3)
+    return torch.where(mask[..., None, None], triangles, real[:, None])
 
 
 def cast_rays_mesh(
@@ -100,14 +105,15 @@ def cast_rays_mesh(
     Returns:
         ``(B, R)`` [m]: the least ``t >= 0`` with ``origin + t direction`` on a triangle
         (its edges included), ``max_range`` where that is nearer or nothing is hit.
-        A ray in a triangle's plane does not hit it (its neighbours' edges do).
+        A ray in a triangle's plane does not hit it (its neighbours' edges do). A
+        masked triangle is replaced by a real one of its row, which changes no range.
     """
     B, R = direction.shape[:2]
     T = triangles.shape[1]
+    triangles = _unmasked(triangles, mask)
     best = torch.full((B, R), math.inf, dtype=triangles.dtype, device=triangles.device)
     for rs, ts in _blocks(B, R, 4, T, triangles.device):
-        m = None if mask is None else mask[rs, ts]
-        t = _ray_hits(origin[rs], direction[rs], triangles[rs, ts], m)
+        t = _ray_hits(origin[rs], direction[rs], triangles[rs, ts])
         best[rs] = torch.minimum(best[rs], t)
     mr = torch.as_tensor(max_range, dtype=best.dtype, device=best.device)
     if mr.ndim == 1:
@@ -173,44 +179,94 @@ def segment_triangle_distance(p0: torch.Tensor, p1: torch.Tensor, tri: torch.Ten
     return torch.where(_segment_crosses(p0, p1, tri), torch.zeros_like(d), d)
 
 
-def _spheres(triangles: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Each triangle's centroid ``(B, T, 3)`` and the radius ``(B, T)`` of the ball about
-    it through the farthest corner (a little inflated: the ball holds the triangle)."""
+def triangle_bounds(triangles: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """Per triangle ``(B, T, ...)``, for :func:`mesh_clearance`'s broad phase: the
+    centroid ``(B, T, 3)``, the radius ``(B, T)`` of the ball about it through the
+    farthest corner (a little inflated), and the plane's unit normal ``(B, T, 3)`` and
+    offset ``(B, T)`` (0 and 0 for a degenerate triangle). A world computes them once."""
     c = triangles.mean(-2)
     r = torch.linalg.vector_norm(triangles - c[..., None, :], dim=-1).amax(-1)
-    return c, r * (1 + 1e-9) + 1e-12
+    v0 = triangles[..., 0, :]
+    n = torch.linalg.cross(triangles[..., 1, :] - v0, triangles[..., 2, :] - v0, dim=-1)
+    nn = torch.linalg.vector_norm(n, dim=-1, keepdim=True)
+    unit = torch.where(nn > torch.finfo(n.dtype).tiny, n / nn, torch.zeros_like(n))
+    return c, r * (1 + 1e-9) + 1e-12, unit, _dot(unit, v0)
 
 
-def mesh_clearance(points: torch.Tensor, triangles: torch.Tensor, mask: torch.Tensor | None
+#: [m] the ball bound's allowance for the rounding of |m - c| from |m|^2 + |c|^2 - 2 m.c
+_ROUND = 1e-6
+
+
+def _lower_bound(p0: torch.Tensor, p1: torch.Tensor, bounds: tuple[torch.Tensor, ...]
+                 ) -> torch.Tensor:
+    """``(B, K, T)`` [m] a lower bound of the distance of each link ``(B, K, 3)`` to each
+    triangle, the larger of two: the distance between the link's ball (about its
+    midpoint m) and the triangle's ball (about its centroid c), and the distance to the
+    triangle's plane (0 where the link's ends are on both sides). Both are matrix
+    products over the triangles."""
+    c, rad, unit, off = bounds
+    m = (p0 + p1) / 2
+    half = torch.linalg.vector_norm(p1 - p0, dim=-1) / 2  # (B, K)
+    d2 = (_dot(m, m)[:, :, None] + _dot(c, c)[:, None, :]
+          - 2 * torch.einsum("bkj,btj->bkt", m, c))
+    ball = d2.clamp_min(0).sqrt() - half[:, :, None] - rad[:, None, :] - _ROUND
+    h0 = torch.einsum("bkj,btj->bkt", p0, unit) - off[:, None]
+    h1 = torch.einsum("bkj,btj->bkt", p1, unit) - off[:, None]
+    plane = torch.where(h0 * h1 <= 0, torch.zeros_like(h0), torch.minimum(h0.abs(), h1.abs()))
+    return torch.maximum(ball, plane - _ROUND)
+
+
+def _exact_min(p0: torch.Tensor, p1: torch.Tensor, tri: torch.Tensor, pairs: torch.Tensor,
+               rows: int) -> torch.Tensor:
+    """``(rows,)``: the least exact distance over the ``pairs`` ``(N, 3)`` (row, link,
+    triangle) of each row (inf for a row without one)."""
+    b, k, t = pairs.unbind(-1)
+    d = segment_triangle_distance(p0[b, k], p1[b, k], tri[b, t])
+    return torch.full((rows,), math.inf, dtype=d.dtype, device=d.device).scatter_reduce(
+        0, b, d, "amin")
+
+
+def mesh_clearance(points: torch.Tensor, triangles: torch.Tensor, mask: torch.Tensor | None,
+                   *, bounds: tuple[torch.Tensor, ...] | None = None, probe: int = 4
                    ) -> torch.Tensor:
     """The least distance between the arm's link segments and the triangles, ``(B,)`` [m].
 
     Exact (:func:`segment_triangle_distance`, unsigned: 0 where a link touches or
-    crosses a triangle). The broad phase computes a link's distance to each
-    triangle's centroid; only the pairs whose lower bound (that minus the triangle's
-    radius) is within the episode's upper bound (the least centroid distance) get the
-    exact test, which is the same minimum.
+    crosses a triangle), with a broad phase that leaves out only pairs that cannot be
+    nearest: a lower bound of every link-triangle distance (:func:`_lower_bound`: the
+    triangle's bounding ball and its plane); the exact distance of each link to the
+    ``probe`` triangles of least bound gives an upper bound of the row's minimum; the
+    exact test then runs on the pairs whose lower bound is within it.
 
     Args:
         points: ``(B, F, 3)`` [m] frame origins (consecutive points are link segments).
-        triangles: ``(B, T, 3, 3)`` [m]; mask: ``(B, T)`` bool or None.
+        triangles: ``(B, T, 3, 3)`` [m]; mask: ``(B, T)`` bool or None (a masked
+            triangle is replaced by a real one of its row, which changes no minimum).
+        bounds: :func:`triangle_bounds` of ``triangles`` (with ``mask``: of the
+            triangles with the masked ones replaced), if already known.
+        probe: triangles per link whose exact distance gives the upper bound.
     """
     B, F = points.shape[:2]
     T = triangles.shape[1]
-    c, rad = _spheres(triangles)
+    tri = _unmasked(triangles, mask)
     out = torch.full((B,), math.inf, dtype=points.dtype, device=points.device)
     if F < 2:
         return out
+    if bounds is None:
+        bounds = triangle_bounds(tri)
     p0, p1 = points[:, :-1], points[:, 1:]  # (B, K, 3)
-    for rs in row_blocks(B, (F - 1) * T * 24, (1 << 20) * 8) if points.is_cpu else [
-            slice(0, B)]:
-        dc = point_segment_distance(c[rs, None], p0[rs, :, None], p1[rs, :, None])  # (b, K, T)
-        if mask is not None:
-            dc = dc.masked_fill(~mask[rs, None, :], math.inf)
-        ub = dc.flatten(1).amin(-1)  # (b,)
-        cand = (dc - rad[rs, None, :]) <= ub[:, None, None]
-        bi, ki, ti = cand.nonzero(as_tuple=True)
-        bb = bi + rs.start
-        d = segment_triangle_distance(p0[bb, ki], p1[bb, ki], triangles[bb, ti])
-        out[rs] = torch.full_like(ub, math.inf).scatter_reduce(0, bi, d, "amin")
+    K = F - 1
+    blocks = row_blocks(B, K * T * 24, BLOCK_ELEMENTS * 8) if points.is_cpu else [slice(0, B)]
+    for rs in blocks:
+        a0, a1, tr = p0[rs], p1[rs], tri[rs]
+        lb = _lower_bound(a0, a1, tuple(x[rs] for x in bounds))  # (b, K, T)
+        n = rs.stop - rs.start
+        near = lb.topk(min(probe, T), dim=-1, largest=False).indices  # (b, K, probe)
+        grid = torch.stack(torch.broadcast_tensors(
+            torch.arange(n, device=lb.device)[:, None, None],
+            torch.arange(K, device=lb.device)[None, :, None], near), -1).reshape(-1, 3)
+        ub = _exact_min(a0, a1, tr, grid, n)
+        slack = 1e-12 * (1 + ub)  # rounding between the bound and the exact distance
+        cand = (lb <= (ub + slack)[:, None, None]).nonzero()
+        out[rs] = torch.minimum(ub, _exact_min(a0, a1, tr, cand, n))
     return out
