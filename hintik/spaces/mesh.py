@@ -60,16 +60,15 @@ class MeshWorld(World):
         triangles: ``(B, T, 3, 3)`` [m]; padding rows repeat a real triangle of their
             row (so that no kernel needs the mask: a copy changes no minimum).
         mask: ``(B, T)`` bool, True for real triangles.
-        centroid, radius, normal, offset: the triangles' bounds for the clearance's
-            broad phase (:func:`~hintik.spaces.mesh_geometry.triangle_bounds`).
+        planes, offsets: ``(B, T, 4, 3)``, ``(B, T, 4)`` each triangle's supporting
+            planes, for the clearance's broad phase
+            (:func:`~hintik.spaces.mesh_geometry.triangle_bounds`).
     """
 
     triangles: torch.Tensor
     mask: torch.Tensor
-    centroid: torch.Tensor
-    radius: torch.Tensor
-    normal: torch.Tensor
-    offset: torch.Tensor
+    planes: torch.Tensor
+    offsets: torch.Tensor
 
     kind: ClassVar[str] = "mesh"
 
@@ -77,16 +76,16 @@ class MeshWorld(World):
     def of(cls, triangles: torch.Tensor, mask: torch.Tensor) -> MeshWorld:
         """The world of padded ``triangles`` ``(B, T, 3, 3)`` (padding: copies of a real
         triangle of the row) and their ``mask`` ``(B, T)``."""
-        c, r, n, off = triangle_bounds(triangles)
-        return cls(triangles=triangles, mask=mask, centroid=c, radius=r, normal=n, offset=off)
+        planes, offsets = triangle_bounds(triangles)
+        return cls(triangles=triangles, mask=mask, planes=planes, offsets=offsets)
 
     def cast(self, origin: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
         return cast_rays_mesh(origin, direction, self.triangles, None, math.inf)
 
     def clearance(self, points: torch.Tensor) -> torch.Tensor:
         """``(B,)`` [m] the exact unsigned distance of the links to the triangles."""
-        return mesh_clearance(points, self.triangles, None, bounds=(
-            self.centroid, self.radius, self.normal, self.offset))
+        return mesh_clearance(points, self.triangles, None,
+                              bounds=(self.planes, self.offsets))
 
 
 def _trimesh() -> Any:

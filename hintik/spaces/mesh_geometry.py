@@ -16,10 +16,10 @@ the triangles themselves, both faces alike: a mesh has no inside or outside here
   edge of the triangle).
 * :func:`mesh_clearance`: the least :func:`segment_triangle_distance` over the
   links and the triangles, exact, with a broad phase that skips no pair that could
-  be nearest: a lower bound of every pair's distance (the link's and the triangle's
-  bounding balls, the triangle's plane), an upper bound from the exact distance of
-  each link to its few best-bounded triangles, and the exact test on the pairs whose
-  lower bound is within it.
+  be nearest: a lower bound of every pair's distance (to the triangle's four
+  supporting half-spaces: its plane and the planes through its edges), an upper
+  bound from the exact distance of each link to its few best-bounded triangles, and
+  the exact test on the pairs whose lower bound is within it.
 
 Both work on blocks of rows and of triangles (:func:`hintik._chunks.row_blocks`),
 so that B = 4096 rays or links against thousands of triangles stays in memory.
@@ -179,41 +179,47 @@ def segment_triangle_distance(p0: torch.Tensor, p1: torch.Tensor, tri: torch.Ten
     return torch.where(_segment_crosses(p0, p1, tri), torch.zeros_like(d), d)
 
 
-def triangle_bounds(triangles: torch.Tensor) -> tuple[torch.Tensor, ...]:
-    """Per triangle ``(B, T, ...)``, for :func:`mesh_clearance`'s broad phase: the
-    centroid ``(B, T, 3)``, the radius ``(B, T)`` of the ball about it through the
-    farthest corner (a little inflated), and the plane's unit normal ``(B, T, 3)`` and
-    offset ``(B, T)`` (0 and 0 for a degenerate triangle). A world computes them once."""
-    c = triangles.mean(-2)
-    r = torch.linalg.vector_norm(triangles - c[..., None, :], dim=-1).amax(-1)
-    v0 = triangles[..., 0, :]
-    n = torch.linalg.cross(triangles[..., 1, :] - v0, triangles[..., 2, :] - v0, dim=-1)
-    nn = torch.linalg.vector_norm(n, dim=-1, keepdim=True)
-    unit = torch.where(nn > torch.finfo(n.dtype).tiny, n / nn, torch.zeros_like(n))
-    return c, r * (1 + 1e-9) + 1e-12, unit, _dot(unit, v0)
+def triangle_bounds(triangles: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The four supporting planes of each triangle ``(B, T, 3, 3)``, for
+    :func:`mesh_clearance`'s broad phase: unit normals ``(B, T, 4, 3)`` and offsets
+    ``(B, T, 4)``: the triangle's plane, then the plane through each edge normal to it,
+    facing out (zeros for a degenerate triangle). A world computes them once."""
+    a, b, c = triangles[..., 0, :], triangles[..., 1, :], triangles[..., 2, :]
+    n = torch.linalg.cross(b - a, c - a, dim=-1)
+
+    def unit(v: torch.Tensor) -> torch.Tensor:
+        nv = torch.linalg.vector_norm(v, dim=-1, keepdim=True)
+        return torch.where(nv > torch.finfo(v.dtype).tiny, v / nv, torch.zeros_like(v))
+
+    n = unit(n)
+    normals = [n] + [unit(torch.linalg.cross(y - x, n, dim=-1)) for x, y in
+                     ((a, b), (b, c), (c, a))]
+    offsets = [_dot(n, a)] + [_dot(m, x) for m, x in zip(normals[1:], (a, b, c), strict=True)]
+    return torch.stack(normals, -2), torch.stack(offsets, -1)
 
 
-#: [m] the ball bound's allowance for the rounding of |m - c| from |m|^2 + |c|^2 - 2 m.c
-_ROUND = 1e-6
+#: [m] the bounds' allowance for rounding (a bound is lowered by it)
+_ROUND = 1e-12
 
 
-def _lower_bound(p0: torch.Tensor, p1: torch.Tensor, bounds: tuple[torch.Tensor, ...]
+def _lower_bound(p0: torch.Tensor, p1: torch.Tensor, bounds: tuple[torch.Tensor, torch.Tensor]
                  ) -> torch.Tensor:
     """``(B, K, T)`` [m] a lower bound of the distance of each link ``(B, K, 3)`` to each
-    triangle, the larger of two: the distance between the link's ball (about its
-    midpoint m) and the triangle's ball (about its centroid c), and the distance to the
-    triangle's plane (0 where the link's ends are on both sides). Both are matrix
-    products over the triangles."""
-    c, rad, unit, off = bounds
-    m = (p0 + p1) / 2
-    half = torch.linalg.vector_norm(p1 - p0, dim=-1) / 2  # (B, K)
-    d2 = (_dot(m, m)[:, :, None] + _dot(c, c)[:, None, :]
-          - 2 * torch.einsum("bkj,btj->bkt", m, c))
-    ball = d2.clamp_min(0).sqrt() - half[:, :, None] - rad[:, None, :] - _ROUND
-    h0 = torch.einsum("bkj,btj->bkt", p0, unit) - off[:, None]
-    h1 = torch.einsum("bkj,btj->bkt", p1, unit) - off[:, None]
-    plane = torch.where(h0 * h1 <= 0, torch.zeros_like(h0), torch.minimum(h0.abs(), h1.abs()))
-    return torch.maximum(ball, plane - _ROUND)
+    triangle: the largest of its distances to the triangle's supporting half-spaces
+    (a convex set's distance is at least its distance to any half-space holding it;
+    over a segment, a half-space's signed distance is least at an end): the triangle's
+    plane (two-sided; 0 where the link's ends are on both sides) and the three planes
+    through its edges. Matrix products over the triangles."""
+    normals, offsets = bounds
+
+    def height(p: torch.Tensor, k: int) -> torch.Tensor:
+        return torch.einsum("bkj,btj->bkt", p, normals[:, :, k]) - offsets[:, None, :, k]
+
+    h0, h1 = height(p0, 0), height(p1, 0)
+    lb = torch.where(h0 * h1 <= 0, torch.zeros_like(h0), torch.minimum(h0.abs(), h1.abs()))
+    for k in (1, 2, 3):
+        lb = torch.maximum(lb, torch.minimum(height(p0, k), height(p1, k)))
+    return lb - _ROUND
 
 
 def _exact_min(p0: torch.Tensor, p1: torch.Tensor, tri: torch.Tensor, pairs: torch.Tensor,
@@ -227,14 +233,15 @@ def _exact_min(p0: torch.Tensor, p1: torch.Tensor, tri: torch.Tensor, pairs: tor
 
 
 def mesh_clearance(points: torch.Tensor, triangles: torch.Tensor, mask: torch.Tensor | None,
-                   *, bounds: tuple[torch.Tensor, ...] | None = None, probe: int = 4
+                   *, bounds: tuple[torch.Tensor, torch.Tensor] | None = None,
+                   probe: int = 4
                    ) -> torch.Tensor:
     """The least distance between the arm's link segments and the triangles, ``(B,)`` [m].
 
     Exact (:func:`segment_triangle_distance`, unsigned: 0 where a link touches or
     crosses a triangle), with a broad phase that leaves out only pairs that cannot be
     nearest: a lower bound of every link-triangle distance (:func:`_lower_bound`: the
-    triangle's bounding ball and its plane); the exact distance of each link to the
+    triangle's supporting half-spaces); the exact distance of each link to the
     ``probe`` triangles of least bound gives an upper bound of the row's minimum; the
     exact test then runs on the pairs whose lower bound is within it.
 
@@ -259,7 +266,7 @@ def mesh_clearance(points: torch.Tensor, triangles: torch.Tensor, mask: torch.Te
     blocks = row_blocks(B, K * T * 24, BLOCK_ELEMENTS * 8) if points.is_cpu else [slice(0, B)]
     for rs in blocks:
         a0, a1, tr = p0[rs], p1[rs], tri[rs]
-        lb = _lower_bound(a0, a1, tuple(x[rs] for x in bounds))  # (b, K, T)
+        lb = _lower_bound(a0, a1, (bounds[0][rs], bounds[1][rs]))  # (b, K, T)
         n = rs.stop - rs.start
         near = lb.topk(min(probe, T), dim=-1, largest=False).indices  # (b, K, probe)
         grid = torch.stack(torch.broadcast_tensors(
