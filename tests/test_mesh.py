@@ -28,6 +28,7 @@ from trimesh.ray.ray_triangle import RayMeshIntersector
 
 from hintik import cli
 from hintik.errors import SpaceError
+from hintik.geometry import segment_distance
 from hintik.space import Space, bundled_spaces
 from hintik.spaces import mesh as mesh_module
 from hintik.spaces.mesh import Mesh, MeshWorld, mesh, mesh_from_pipe
@@ -256,6 +257,21 @@ def test_segment_triangle_distance_matches_coal() -> None:
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-8)
     assert np.all(got[::4] == 0.0)  # crossing exactly gives 0
     assert (got > 0.05).sum() > 100
+
+
+def test_segment_triangle_distance_is_the_composition_of_the_exact_distances() -> None:
+    """Off a crossing, the component-wise kernel is the least of
+    hintik.geometry.segment_distance to the edges and point_triangle_distance of the
+    ends (to 1e-14 m), on 20,000 pairs; the segments built through their triangle cross."""
+    rng = np.random.default_rng(12)
+    p0, p1, tri = (_t(x) for x in _pairs(rng, 20000))
+    got = segment_triangle_distance(p0, p1, tri)
+    ref = torch.minimum(point_triangle_distance(p0, tri), point_triangle_distance(p1, tri))
+    for i, j in ((0, 1), (1, 2), (2, 0)):
+        ref = torch.minimum(ref, segment_distance(p0, p1, tri[:, i], tri[:, j]))
+    cross = got == 0
+    assert bool(cross[::4].all()) and int(cross.sum()) < 5100
+    assert float((got - ref)[~cross].abs().max()) < 1e-14
 
 
 def test_point_and_segment_distance_match_trimesh_closest_points() -> None:

@@ -32,7 +32,7 @@ import math
 import torch
 
 from hintik._chunks import row_blocks
-from hintik.geometry import point_segment_distance, segment_distance
+from hintik.geometry import point_segment_distance
 
 __all__ = ["cast_rays_mesh", "point_triangle_distance", "segment_triangle_distance",
            "mesh_clearance", "triangle_bounds", "BLOCK_ELEMENTS"]
@@ -162,20 +162,99 @@ def _segment_crosses(p0: torch.Tensor, p1: torch.Tensor, tri: torch.Tensor) -> t
         t <= det)
 
 
+_V = tuple[torch.Tensor, torch.Tensor, torch.Tensor]  # a vector as its three components
+
+
+def _parts(x: torch.Tensor) -> _V:
+    return x[..., 0], x[..., 1], x[..., 2]
+
+
+def _norm3(a: _V) -> torch.Tensor:
+    return torch.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+def _sub(a: _V, b: _V) -> _V:
+    return a[0] - b[0], a[1] - b[1], a[2] - b[2]
+
+
+def _dot3(a: _V, b: _V) -> torch.Tensor:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross3(a: _V, b: _V) -> _V:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _point_segment3(p: _V, a: _V, ab: _V, abab: torch.Tensor) -> torch.Tensor:
+    """Distance of ``p`` to the segment ``a + s ab``, ``0 <= s <= 1`` (``abab = |ab|^2``)."""
+    ap = _sub(p, a)
+    s = (_dot3(ap, ab) / abab.clamp_min(1e-12)).clamp(0.0, 1.0)
+    return _norm3((ap[0] - s * ab[0], ap[1] - s * ab[1], ap[2] - s * ab[2]))
+
+
+def _lines3(p0: _V, d1: _V, q0: _V, d2: _V, a: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
+    """The distance of the supporting lines' closest points where both fall inside the
+    segments ``p0 + s d1``, ``q0 + t d2`` (``a = |d1|^2``, ``e = |d2|^2``), else inf:
+    the interior candidate of :func:`hintik.geometry.segment_distance`, same formulas."""
+    r = _sub(p0, q0)
+    b, c, f = _dot3(d1, d2), _dot3(d1, r), _dot3(d2, r)
+    den = a * e - b * b
+    ok = den > 1e-12 * (a * e).clamp_min(1e-12)
+    safe = torch.where(ok, den, torch.ones_like(den))
+    s, t = (b * f - c * e) / safe, (a * f - b * c) / safe
+    inside = ok & (s >= 0) & (s <= 1) & (t >= 0) & (t <= 1)
+    n = _cross3(d1, d2)
+    nn = _dot3(n, n)
+    skew = nn > 1e-6 * (a * e)
+    line = _dot3(r, n).abs() / torch.where(skew, nn.sqrt(), torch.ones_like(nn))
+    gap = _norm3((r[0] + s * d1[0] - t * d2[0], r[1] + s * d1[1] - t * d2[1],
+                  r[2] + s * d1[2] - t * d2[2]))
+    return torch.where(inside, torch.where(skew, line, gap), torch.full_like(gap, math.inf))
+
+
+def _foot_inside(p: _V, ring: tuple[tuple[_V, _V], ...], n: _V, nn: torch.Tensor,
+                 ok: torch.Tensor) -> torch.Tensor:
+    """Distance of ``p`` to the triangle's plane where its foot lies in the triangle
+    (``ring``: its edges as corner pairs, ``n`` its normal, ``nn = |n|^2``), else inf
+    (as :func:`point_triangle_distance`)."""
+    h = _dot3(_sub(p, ring[0][0]), n) / torch.where(ok, nn, torch.ones_like(nn))
+    foot = (p[0] - h * n[0], p[1] - h * n[1], p[2] - h * n[2])
+    inside = ok
+    for x, y in ring:
+        inside = inside & (_dot3(_cross3(_sub(y, x), _sub(foot, x)), n) >= 0)
+    plane = h.abs() * nn.sqrt()
+    return torch.where(inside, plane, torch.full_like(plane, math.inf))
+
+
 def segment_triangle_distance(p0: torch.Tensor, p1: torch.Tensor, tri: torch.Tensor
                               ) -> torch.Tensor:
     """Exact distance [m] between segments ``[p0, p1]`` ``(..., 3)`` and triangles ``tri``
     ``(..., 3, 3)`` (broadcasting); 0 where they meet.
 
     Not meeting, two convex sets are nearest at a boundary feature of one of them, so
-    the distance is the least of the segment against the three edges
-    (:func:`hintik.geometry.segment_distance`, exact) and of its end points against
-    the triangle (:func:`point_triangle_distance`).
+    the distance is the least of the segment against the three edges (the exact
+    segment distance of :func:`hintik.geometry.segment_distance`: the lines' interior
+    critical point, and the end points of each against the other) and of its end
+    points against the triangle (:func:`point_triangle_distance`: the plane where the
+    foot is inside, else the edges). Each shared candidate is computed once (nine
+    point-segment distances), on the vectors' components (no reductions).
     """
-    a, b, c = tri[..., 0, :], tri[..., 1, :], tri[..., 2, :]
-    d = torch.minimum(point_triangle_distance(p0, tri), point_triangle_distance(p1, tri))
-    for x, y in ((a, b), (b, c), (c, a)):
-        d = torch.minimum(d, segment_distance(p0, p1, x, y))
+    P0, P1 = _parts(p0), _parts(p1)
+    corners = (_parts(tri[..., 0, :]), _parts(tri[..., 1, :]), _parts(tri[..., 2, :]))
+    ring = ((corners[0], corners[1]), (corners[1], corners[2]), (corners[2], corners[0]))
+    d1 = _sub(P1, P0)
+    a = _dot3(d1, d1)
+    n = _cross3(_sub(corners[1], corners[0]), _sub(corners[2], corners[0]))
+    nn = _dot3(n, n)
+    ok = nn > torch.finfo(nn.dtype).tiny
+    d = torch.minimum(_foot_inside(P0, ring, n, nn, ok), _foot_inside(P1, ring, n, nn, ok))
+    for x, y in ring:
+        d2 = _sub(y, x)
+        e = _dot3(d2, d2)
+        d = torch.minimum(d, torch.minimum(_point_segment3(P0, x, d2, e),
+                                           _point_segment3(P1, x, d2, e)))
+        d = torch.minimum(d, torch.minimum(_point_segment3(x, P0, d1, a),
+                                           _lines3(P0, d1, x, d2, a, e)))
     return torch.where(_segment_crosses(p0, p1, tri), torch.zeros_like(d), d)
 
 
