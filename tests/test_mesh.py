@@ -341,6 +341,7 @@ def test_large_batches_are_blocked_and_equal_small_ones() -> None:
     duct = Space.load("mesh_duct")
     rng = np.random.default_rng(8)
     w = world_of([duct] * 300)
+    assert w.triangles.stride(0) == 0  # one mesh: a broadcast view, not 300 copies
     o = np.array([0.8, 0.0, 0.6]) + rng.normal(0, 0.03, size=(300, 3))
     d = _unit(rng, 300, 50)
     pts = o[:, None, :] + np.cumsum(rng.normal(0, 0.05, size=(300, 4, 3)), 1)

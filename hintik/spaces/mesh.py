@@ -28,9 +28,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, ClassVar
+from typing import cast as as_type
 
 import numpy as np
 import torch
@@ -291,18 +292,28 @@ class Mesh:
                     device: torch.device | str | None = None, *, planar_arm: bool = False
                     ) -> MeshWorld:
         """The :class:`MeshWorld` of one mesh per episode (triangles padded to the
-        largest count by repeating a real one, masked)."""
+        largest count by repeating a real one, masked). Each distinct mesh is built
+        once; a batch of one mesh is a broadcast view of it (no copy per episode)."""
         meshes = list(meshes)
-        T = max(len(m.faces) for m in meshes)
-        tri = np.zeros((len(meshes), T, 3, 3))
-        mask = np.zeros((len(meshes), T), dtype=bool)
-        for b, m in enumerate(meshes):
+        first: dict[int, int] = {}
+        for m in meshes:
+            first.setdefault(id(m), len(first))
+        uniq = list({id(m): m for m in meshes}.values())
+        T = max(len(m.faces) for m in uniq)
+        tri = np.zeros((len(uniq), T, 3, 3))
+        mask = np.zeros((len(uniq), T), dtype=bool)
+        for u, m in enumerate(uniq):
             t = m.triangles
-            tri[b, : len(t)] = t
-            tri[b, len(t):] = t[0]
-            mask[b, : len(t)] = True
-        return MeshWorld.of(torch.as_tensor(tri, dtype=dtype, device=device),
-                            torch.as_tensor(mask, device=device))
+            tri[u, : len(t)] = t
+            tri[u, len(t):] = t[0]
+            mask[u, : len(t)] = True
+        world = MeshWorld.of(torch.as_tensor(tri, dtype=dtype, device=device),
+                             torch.as_tensor(mask, device=device))
+        if len(uniq) == 1:
+            return replace(world, **{f.name: getattr(world, f.name).expand(
+                len(meshes), *getattr(world, f.name).shape[1:]) for f in fields(world)})
+        index = torch.tensor([first[id(m)] for m in meshes], device=world.mask.device)
+        return as_type(MeshWorld, world.rows(index))
 
     def depth_along(self, points: np.ndarray) -> np.ndarray:
         """Arc length [m] along the centerline of the projection of ``points`` ``(..., 3)``
