@@ -31,6 +31,7 @@ from hintik.errors import SpaceError
 from hintik.geometry import segment_distance
 from hintik.space import Space, bundled_spaces
 from hintik.spaces import mesh as mesh_module
+from hintik.spaces import mesh_geometry
 from hintik.spaces.mesh import Mesh, MeshWorld, mesh, mesh_from_pipe
 from hintik.spaces.mesh_geometry import (
     cast_rays_mesh,
@@ -536,3 +537,16 @@ def test_planar_only_tools_refuse_a_mesh_as_a_pipe(capsys) -> None:
             rc = cli.main([cmd, "planar3", space, "--theta0=165,-153,-11"])
             err = capsys.readouterr().err.strip().splitlines()
             assert rc == 2 and len(err) == 1 and f"{space}: {label}; `hintik {cmd}`" in err[0]
+
+
+@pytest.mark.parametrize("device", ["cpu", "cuda"])
+def test_blocks_cover_every_row_and_triangle_once(device: str) -> None:
+    """The cast's blocks tile (rows x triangles) exactly, within the device's budget."""
+    for B, R, T in ((1, 121, 608), (4096, 121, 608), (300, 7, 5000), (70, 1, 3)):
+        seen = np.zeros((B, T), int)
+        for rs, ts in mesh_geometry._blocks(B, R, 4, T, torch.device(device)):
+            seen[rs, ts] += 1
+            n = rs.stop - rs.start
+            assert n * R * 4 * (ts.stop - ts.start) <= max(
+                mesh_geometry._budget(torch.device(device)), 64 * R * 4)
+        assert (seen == 1).all()

@@ -37,7 +37,8 @@ from hintik.geometry import point_segment_distance
 __all__ = ["cast_rays_mesh", "point_triangle_distance", "segment_triangle_distance",
            "mesh_clearance", "triangle_bounds", "BLOCK_ELEMENTS"]
 
-#: elements of one (rows, rays or links, triangles) array of a block (8 MiB in float64)
+#: elements of one (rows, rays or links, triangles) array of a block on the CPU (8 MiB
+#: in float64, cache-sized); on an accelerator 64 times as many (memory-sized)
 BLOCK_ELEMENTS = 1 << 20
 #: a ray or link whose |det| is below this many times the triangle's |n| |d| is parallel
 _PARALLEL = 1e-12
@@ -47,15 +48,20 @@ def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return (a * b).sum(-1)
 
 
+def _budget(device: torch.device) -> int:
+    """Elements of one array of a block on ``device`` (:data:`BLOCK_ELEMENTS`)."""
+    return BLOCK_ELEMENTS if device.type == "cpu" else BLOCK_ELEMENTS << 6
+
+
 def _blocks(rows: int, per_row: int, per_triangle: int, T: int, device: torch.device
             ) -> list[tuple[slice, slice]]:
-    """(row slice, triangle slice) blocks whose arrays hold about :data:`BLOCK_ELEMENTS`."""
-    if device.type != "cpu":
-        return [(slice(0, rows), slice(0, T))]
+    """(row slice, triangle slice) blocks whose arrays hold about :func:`_budget` elements
+    (``per_row`` rays a row, ``per_triangle`` arrays of them per triangle)."""
+    budget = _budget(device)
     out = []
-    for rs in row_blocks(rows, per_row * T * 8, BLOCK_ELEMENTS * 8):
+    for rs in row_blocks(rows, per_row * T * 8, budget * 8):
         n = rs.stop - rs.start
-        tc = max(1, BLOCK_ELEMENTS // max(1, n * per_row * per_triangle))
+        tc = max(1, budget // max(1, n * per_row * per_triangle))
         out += [(rs, slice(a, min(a + tc, T))) for a in range(0, T, tc)]
     return out
 
@@ -70,7 +76,8 @@ def _ray_hits(origin: torch.Tensor, direction: torch.Tensor, tri: torch.Tensor) 
     w = torch.stack([torch.linalg.cross(e2, e1, dim=-1), torch.linalg.cross(e2, s, dim=-1), q],
                     dim=1)  # (B, 3, T, 3)
     duv = torch.einsum("brk,bjtk->bjrt", direction, w)  # (B, 3, R, T)
-    inv = duv[:, 0].reciprocal()  # a ray in the triangle's plane: inf, and nan below
+    # det = 0 (a ray parallel to the plane): inv = inf, and u, v are inf or nan: no hit
+    inv = duv[:, 0].reciprocal()
     u, v = duv[:, 1] * inv, duv[:, 2] * inv
     t = _dot(e2, q)[:, None, :] * inv
     hit = (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0)
@@ -342,8 +349,7 @@ def mesh_clearance(points: torch.Tensor, triangles: torch.Tensor, mask: torch.Te
         bounds = triangle_bounds(tri)
     p0, p1 = points[:, :-1], points[:, 1:]  # (B, K, 3)
     K = F - 1
-    blocks = row_blocks(B, K * T * 24, BLOCK_ELEMENTS * 8) if points.is_cpu else [slice(0, B)]
-    for rs in blocks:
+    for rs in row_blocks(B, K * T * 24, _budget(points.device) * 8):
         a0, a1, tr = p0[rs], p1[rs], tri[rs]
         lb = _lower_bound(a0, a1, (bounds[0][rs], bounds[1][rs]))  # (b, K, T)
         n = rs.stop - rs.start
