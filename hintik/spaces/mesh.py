@@ -117,7 +117,8 @@ def _checked(vertices: np.ndarray, faces: np.ndarray, where: str, what: str
     used = np.unique(f)
     bad = ~np.isfinite(v[used]).all(-1)
     if bad.any():
-        raise SpaceError(f"{where}: {what}: vertex {int(used[bad.argmax()])} is not finite")
+        raise SpaceError(f"{where}: {what}: vertex {int(used[bad.argmax()])} (from 0) is not "
+                         "finite")
     if np.abs(v[used]).max() > _FAR:
         raise SpaceError(f"{where}: {what}: a vertex is more than {_FAR:.0e} m from the origin")
     kept = _drop_degenerate(v, f.astype(np.int64))
