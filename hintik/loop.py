@@ -31,71 +31,71 @@ from typing import Any
 import numpy as np
 import torch
 
-from hintik.arm import Arm, Kinematics
+from hintik.arm import Arm
 from hintik.config import RunConfig
 from hintik.controllers.base import Controller
-from hintik.errors import ConfigError, PoseError
+from hintik.errors import ConfigError, PoseError, SpaceError
 from hintik.hints import HintGenerator
-from hintik.metrics import clearance, swept_clearance
+from hintik.metrics import swept_clearance
 from hintik.online import Command, OnlineIK, Rows
 from hintik.progress import Meter, step_hook
 from hintik.rollout import Outcomes, Recorder, Rollout
 from hintik.sensor import ExploringSensor, Scan
-from hintik.space import Space, SpaceBatch
+from hintik.space import Space
 from hintik.status import COLLIDED, MAX_STEPS, REASONS, RUNNING, STATUS
+from hintik.world import World, world_of
 
 __all__ = ["RunConfig", "Rollout", "simulate", "STATUS", "REASONS", "WorldState"]
 
 
 @dataclass
 class WorldState(Rows):
-    """The simulator's side: the walls, the sensor that scans them, the clearance, and
+    """The simulator's side: the space, the sensor that scans it, the clearance, and
     the record's bookkeeping, one row per running episode.
 
     Attributes:
         rows: ``(B,)`` long, the global episode index of each row.
-        walls: ``(B, W, 2, 3)`` [m]; wall_mask: ``(B, W)`` bool.
+        world: the spaces' :class:`~hintik.world.World` (planar walls, pipes, meshes).
         clearance: ``(B,)`` [m] of the current configuration.
         ended: ``(B,)`` long, the record index each episode ended at (-1 while running).
         sensor: the simulated exploring sensor (its noise counters are per episode).
     """
 
     rows: torch.Tensor
-    walls: torch.Tensor
-    wall_mask: torch.Tensor
+    world: World
     clearance: torch.Tensor
     ended: torch.Tensor
     sensor: ExploringSensor
 
-    def scan(self, kin: Kinematics, index: torch.Tensor | None = None) -> Scan:
-        """A scan from the end-effector of the episodes ``index`` (default: all)."""
+    def scan(self, pose: tuple[torch.Tensor, torch.Tensor], index: torch.Tensor | None = None
+             ) -> Scan:
+        """A scan from the sensor pose ``(origin (B, 3), rotation (B, 3, 3))`` of the
+        episodes ``index`` (default: all; ``pose`` then holds those rows only)."""
+        origin, rotation = pose
         if index is None:
-            return self.sensor.scan(kin.ee, kin.rotation, self.walls, self.wall_mask)
-        return self.sensor.scan(kin.ee[index], kin.rotation[index], self.walls[index],
-                                self.wall_mask[index], rows=index)
+            return self.sensor.scan(origin, rotation, self.world)
+        return self.sensor.scan(origin, rotation, self.world.rows(index), rows=index)
 
 
 @dataclass(frozen=True)
 class Simulator:
     """What the simulator side shares over a rollout: the arm's forward kinematics for
-    the check between steps, its links' sweep radius ``(n,)`` [m], and whether the 2-D
-    clearance kernel applies (a planar arm among walls in z = 0)."""
+    the check between steps and its links' sweep radius ``(n,)`` [m]."""
 
     arm: Arm
     radius: torch.Tensor
-    planar: bool
 
 
 def evaluate_stage(sim: Simulator, world: WorldState, theta: torch.Tensor, cmd: Command
                    ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Certify the accepted motions from ``theta`` to ``cmd.theta`` against the walls.
+    """Certify the accepted motions from ``theta`` to ``cmd.theta`` against the space.
 
-    Returns the clearance to record (0 where a link touched a wall during the motion)
-    and ``(B,)`` bool, the motions that touched one."""
+    Returns the clearance to record (0 where a link touched the solid during the
+    motion) and ``(B,)`` bool, the motions that touched it."""
     ok = cmd.accepted
-    c_b = clearance(cmd.points, world.walls, world.wall_mask, planar=sim.planar)
+    c_b = world.world.clearance(cmd.points)
     swept = swept_clearance(sim.arm.fk, theta, cmd.theta, world.clearance, c_b, sim.radius,
-                            world.walls, world.wall_mask, planar=sim.planar)
+                            world.world)
     hit = ok & (swept.lower <= 0)  # certified: a link touched a wall during the motion
     clr = torch.where(ok, swept.sampled, world.clearance).masked_fill(hit, 0.0)
     world.clearance = c_b if bool(ok.all()) else torch.where(ok, c_b, world.clearance)
@@ -107,8 +107,11 @@ def _step(sim: Simulator, ik: OnlineIK, world: WorldState, rec: Recorder) -> Non
     evaluation, the record."""
     robot = ik.state
     wanted = ik.scan_wanted()
-    scan = world.scan(robot.kin, torch.nonzero(wanted).squeeze(1)) if bool(wanted.any()) \
-        else None
+    if bool(wanted.any()):
+        index = torch.nonzero(wanted).squeeze(1)
+        scan = world.scan(ik.sensor_pose(rows=index), index)
+    else:
+        scan = None
     theta = robot.theta
     cmd = ik.step(scan)
     rec.robot_step_s.append(ik.last_step_s)
@@ -278,28 +281,29 @@ def _simulate(
         batch = len(space) if isinstance(space, list) else None
     th = _as_theta0(arm, theta0, batch, dtype, dev)
     B = th.shape[0]
-    sb = SpaceBatch.build(space, B, dtype, dev)
+    spaces = _spaces(space, B)
+    wb = world_of(spaces, dtype, dev, planar_arm=arm.is_planar)
+    diameter = torch.tensor([s.diameter for s in spaces], dtype=dtype, device=dev)
     ik = OnlineIK(arm, cfg, controller=controller, hint=hint)
     seed = _seeds(seeds, B, cfg.seed)
     kin = arm.kinematics(th)
-    sim = Simulator(arm=arm, radius=torch.tensor(arm.sweep_radius, dtype=dtype, device=dev),
-                    planar=arm.is_planar and bool((sb.walls[..., 2] == 0).all()))
-    c0 = clearance(kin.points, sb.walls, sb.mask, planar=sim.planar)
+    sim = Simulator(arm=arm, radius=torch.tensor(arm.sweep_radius, dtype=dtype, device=dev))
+    c0 = wb.clearance(kin.points)
     if check_start and bool((c0 <= 0).any()):
         b = int(torch.nonzero(c0 <= 0)[0])
         raise PoseError(
-            f"the start pose of episode {b} already touches a wall of {sb.spaces[b].name!r}"
+            f"the start pose of episode {b} already touches a wall of {spaces[b].name!r}"
         )
-    world = WorldState(rows=torch.arange(B, device=dev), walls=sb.walls, wall_mask=sb.mask,
-                       clearance=c0, ended=torch.full((B,), -1, device=dev),
+    world = WorldState(rows=torch.arange(B, device=dev), world=wb, clearance=c0,
+                       ended=torch.full((B,), -1, device=dev),
                        sensor=ExploringSensor(cfg.sensor, seed=seed))
-    ik.reset(th, sb.diameter, world.scan(kin), seed=seed, walls=(sb.walls, sb.mask),
+    ik.reset(th, diameter, world.scan(ik.sensor_pose(kinematics=kin)), seed=seed, walls=wb,
              kinematics=kin)
     world.ended = torch.where(ik.state.status != RUNNING, 0, -1)
     rec, outcomes = _run(sim, ik, world, on_step)
     arrays = rec.stack(outcomes.batch, outcomes.ended)
     return Rollout(
-        arm=arm, spaces=sb.spaces, config=cfg,
+        arm=arm, spaces=spaces, config=cfg,
         theta=arrays["theta"], joints=arrays["joints"], target=arrays["target"],
         hint=arrays["hint"], iters=arrays["iters"], tracking=arrays["tracking"],
         clearance=arrays["clearance"], psi_ratio=arrays["psi"],
@@ -310,6 +314,14 @@ def _simulate(
         hint_used=ik.hints is not None, wall_s=time.perf_counter() - t_start,
         robot_step_s=np.asarray(rec.robot_step_s),
     )
+
+
+def _spaces(space: Any, batch: int) -> tuple[Any, ...]:
+    """One space per episode (a shared one repeated)."""
+    spaces = tuple(space) if isinstance(space, (list, tuple)) else (space,) * batch
+    if len(spaces) != batch:
+        raise SpaceError(f"got {len(spaces)} spaces for a batch of {batch}")
+    return spaces
 
 
 def _seeds(seeds: Any, batch: int, default: int) -> Any:

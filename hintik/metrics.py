@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -64,8 +64,8 @@ def swept_clearance(
     c_a: torch.Tensor,
     c_b: torch.Tensor,
     radius: torch.Tensor,
-    walls: torch.Tensor,
-    wall_mask: torch.Tensor | None,
+    walls: Any,
+    wall_mask: torch.Tensor | None = None,
     *,
     resolution: float = 1e-5,
     max_depth: int = 12,
@@ -77,7 +77,9 @@ def swept_clearance(
         fk: ``theta (K, n) -> points (K, F, 3)``.
         theta_a, theta_b: ``(B, n)`` [rad]; c_a, c_b: ``(B,)`` [m] clearances at a and b.
         radius: ``(n,)`` [m] r_j (1 for prismatic joints).
-        walls, wall_mask: as in :func:`clearance`.
+        walls: a :class:`~hintik.world.World` (anything with ``rows(index)`` and
+            ``clearance(points)``: planar walls, pipes, meshes), or wall segments with
+            ``wall_mask`` and ``planar`` as in :func:`clearance`.
         resolution: [m] motion below which a sub-interval is not split further.
 
     Returns:
@@ -104,8 +106,11 @@ def swept_clearance(
         if idx.numel() == 0:
             break
         tm = 0.5 * (ta + tb)
-        cm = clearance(fk(tm), walls[idx], None if wall_mask is None else wall_mask[idx],
-                       planar=planar)
+        if isinstance(walls, torch.Tensor):
+            cm = clearance(fk(tm), walls[idx], None if wall_mask is None else wall_mask[idx],
+                           planar=planar)
+        else:
+            cm = walls.rows(idx).clearance(fk(tm))
         best.scatter_reduce_(0, idx, cm, reduce="amin")
         # children: (ta, tm), (tm, tb)
         ta2 = torch.cat([ta, tm])

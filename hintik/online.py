@@ -284,7 +284,8 @@ def plan_stage(fx: Setup, robot: RobotState, scan: Scan, index: torch.Tensor,
     robot.window.invalidate()  # the path changes
     robot.remember(scan, index)
     sub = robot.path.rows(index)
-    head = sensor.heading(scan, robot.kin.rotation[index], preferred=sub.current_dir,
+    head = sensor.heading(scan, sensor.config.frame(robot.kin.rotation[index]),
+                          preferred=sub.current_dir,
                           needed=fx.needed)
     every = torch.ones_like(index, dtype=torch.bool)
     sub, fail_s, sharp_s = plan_segment(sub, fx.planner, head, scan, robot.diameter[index],
@@ -512,14 +513,20 @@ class OnlineIK:
         """Every episode has ended."""
         return not bool(self.state.active.any())
 
-    def sensor_pose(self, theta: torch.Tensor | None = None, rows: torch.Tensor | None = None
+    def sensor_pose(self, theta: torch.Tensor | None = None, rows: torch.Tensor | None = None,
+                    *, kinematics: Kinematics | None = None
                     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The sensor's origin ``(B, 3)`` [m] and orientation ``(B, 3, 3)`` (the end link's
-        frame), at ``theta`` or at the current state (its episodes ``rows``)."""
-        kin = self.arm.kinematics(theta) if theta is not None else self.state.kin
+        frame turned to ``config.sensor.axis``), at ``theta`` (or its ``kinematics``) or at
+        the current state; ``rows``: those episodes only."""
+        if kinematics is not None:
+            kin = kinematics
+        else:
+            kin = self.arm.kinematics(theta) if theta is not None else self.state.kin
+        frame = self.config.sensor.frame
         if rows is not None:
-            return kin.ee[rows], kin.rotation[rows]
-        return kin.ee, kin.rotation
+            return kin.ee[rows], frame(kin.rotation[rows])
+        return kin.ee, frame(kin.rotation)
 
     def scan_wanted(self) -> torch.Tensor:
         """``(B,)`` bool: the episodes that need a scan before their next :meth:`step`."""
@@ -614,10 +621,11 @@ def _start(
     cfg, dev = fx.config, th.device
     B, n = th.shape
     zeros = torch.zeros(B, dtype=torch.long, device=dev)
-    head = sensor.heading(scan, kin.rotation, needed=fx.needed)
+    frame = sensor.config.frame(kin.rotation)  # the sensor's X_s is eq. (4)'s X_e
+    head = sensor.heading(scan, frame, needed=fx.needed)
     path, fail = append_segment(new_path(B, cfg.planner.max_segments, kin.ee), cfg.planner,
                                 head, scan, diam, torch.ones(B, dtype=torch.bool, device=dev))
-    xe = kin.rotation[:, :, 0]
+    xe = frame[:, :, 0]
     nan_n = torch.full((B, n), math.nan, dtype=th.dtype, device=dev)
     robot = RobotState(
         theta=th, kin=kin, path=path,

@@ -252,28 +252,47 @@ def _wall_at(a: torch.Tensor, b: torch.Tensor, m: torch.Tensor, at: torch.Tensor
     return mb + slope * (at - ma), slope, cnt > 0
 
 
+def _across_axes(u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Two unit vectors across the unit heading ``u`` ``(B, 3)``: ``n1``, ``u`` turned left
+    in the x-y plane (as it is for a heading in the plane, unit; normalised otherwise;
+    the y axis for a vertical heading), and ``n2 = u x n1``."""
+    n1 = torch.stack([-u[:, 1], u[:, 0], torch.zeros_like(u[:, 0])], dim=-1)
+    flat = (u[:, 2] == 0)[:, None]
+    norm = torch.linalg.vector_norm(n1, dim=-1, keepdim=True)
+    vertical = norm <= 1e-9
+    unit = n1 / torch.where(vertical, torch.ones_like(norm), norm)
+    n1 = torch.where(flat, n1, torch.where(vertical, torch.tensor([0.0, 1.0, 0.0],
+                                                                  dtype=u.dtype,
+                                                                  device=u.device), unit))
+    return n1, torch.linalg.cross(u, n1, dim=-1)
+
+
 def _along_across(scan: Scan, start: torch.Tensor, u: torch.Tensor
-                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor,
+                             torch.Tensor, torch.Tensor]:
     """The scan's points relative to ``start`` ``(B, 3)``: along the unit ``u`` ``(B, 3)``
-    and across it (along ``n``, ``u`` turned left in the plane), each ``(B, H)``;
-    ``(B, H)`` bool, which of them are hits; and ``n`` ``(B, 3)``."""
+    and across it, along ``n1`` and ``n2`` (:func:`_across_axes`), each ``(B, H)``;
+    ``(B, H)`` bool, which of them are hits; and ``n1``, ``n2`` ``(B, 3)``. A planar
+    scan of a planar space has every point at ``c = 0``."""
     pts = scan.points.reshape(scan.points.shape[0], -1, 3)
     hit = scan.hit.reshape(pts.shape[0], -1)
-    n = torch.stack([-u[:, 1], u[:, 0], torch.zeros_like(u[:, 0])], dim=-1)
+    n1, n2 = _across_axes(u)
     rel = pts - start[:, None, :]
-    return (rel * u[:, None, :]).sum(-1), (rel * n[:, None, :]).sum(-1), hit, n
+    return ((rel * u[:, None, :]).sum(-1), (rel * n1[:, None, :]).sum(-1),
+            (rel * n2[:, None, :]).sum(-1), hit, n1, n2)
 
 
 def _free_length(scan: Scan, start: torch.Tensor, u: torch.Tensor, standoff: float
                  ) -> torch.Tensor:
     """Longest segment from ``start`` along ``u`` whose end keeps ``standoff`` from every hit.
 
-    A hit at ``(a, b)`` (along, across u) with ``|b| < standoff`` ahead of the start
-    bounds the length by ``a - sqrt(standoff^2 - b^2)``.
+    A hit at ``a`` along ``u`` and ``rho`` across it with ``rho < standoff`` ahead of the
+    start bounds the length by ``a - sqrt(standoff^2 - rho^2)``.
     """
-    a, b, hit, _ = _along_across(scan, start, u)
-    near = hit & (b.abs() < standoff) & (a > 0)
-    bound = a - torch.sqrt((standoff**2 - b * b).clamp_min(0))
+    a, b, c, hit, _, _ = _along_across(scan, start, u)
+    rho = torch.hypot(b, c)  # |b| exactly where c = 0
+    near = hit & (rho < standoff) & (a > 0)
+    bound = a - torch.sqrt((standoff**2 - rho * rho).clamp_min(0))
     return torch.where(near, bound, torch.full_like(bound, math.inf)).amin(-1)
 
 
@@ -282,16 +301,17 @@ def _corridor_length(scan: Scan, start: torch.Tensor, u: torch.Tensor, length: t
     """The longest length up to ``length`` whose end keeps ``w`` ``(B,)`` from every hit
     beside or behind it, the segment not passing one on its way; -1 where there is none.
 
-    A hit at ``(a, b)`` (along, across u) with ``|b| < w`` forbids ends in
-    ``(a, a + s)``, ``s = sqrt(w^2 - b^2)``: past the hit's foot, within ``w`` of it (a
+    A hit at ``a`` along ``u`` and ``rho`` across it with ``rho < w`` forbids ends in
+    ``(a, a + s)``, ``s = sqrt(w^2 - rho^2)``: past the hit's foot, within ``w`` of it (a
     hit ahead of the end is the standoff's: the links follow behind the end-effector,
     they do not pass it). Hits ahead of the start (``a > 0``) bound the length by
-    ``a``, those beside or behind it whose disc the start is in must be left: the
+    ``a``, those beside or behind it whose ball the start is in must be left: the
     length is then at least ``a + s``.
     """
-    a, b, hit, _ = _along_across(scan, start, u)
-    near = hit & (b.abs() < w[:, None])
-    s = torch.sqrt((w[:, None] ** 2 - b * b).clamp_min(0))
+    a, b, c, hit, _, _ = _along_across(scan, start, u)
+    rho = torch.hypot(b, c)
+    near = hit & (rho < w[:, None])
+    s = torch.sqrt((w[:, None] ** 2 - rho * rho).clamp_min(0))
     ahead = near & (a > 0)
     around = near & ~ahead & (a + s > 0)
     top = torch.where(ahead, a, torch.full_like(a, math.inf)).amin(-1)
@@ -315,20 +335,13 @@ def max_turn(diameter: torch.Tensor, link_lengths: torch.Tensor, corridor: float
     return 2 * torch.asin(ratio.clamp(max=1.0))
 
 
-def _center(
-    config: PlannerConfig,
-    scan: Scan,
-    start: torch.Tensor,
-    u: torch.Tensor,
-    length: torch.Tensor,
-    diameter: torch.Tensor,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Direction and length to the middle of the walls seen around the segment's end."""
-    a, b, hit, n = _along_across(scan, start, u)
-    band = hit & ((a - length[:, None]).abs() <= config.lookahead)
-    left, sl, has_l = _wall_at(a, b, band & (b > 0), length)
-    right, sr, has_r = _wall_at(a, -b, band & (b < 0), length)
-    half = diameter / 2
+def _shift(config: PlannerConfig, a: torch.Tensor, b: torch.Tensor, side: torch.Tensor,
+           band: torch.Tensor, length: torch.Tensor, half: torch.Tensor) -> torch.Tensor:
+    """``(B,)`` [m] the shift along one axis across the heading to the middle of the walls
+    seen on its two sides (``side`` ``(B, H)`` bool: the hits nearer that axis than the
+    other), or ``d_r / 2`` from the one wall seen; at most ``d_r / 2``."""
+    left, sl, has_l = _wall_at(a, b, band & side & (b > 0), length)
+    right, sr, has_r = _wall_at(a, -b, band & side & (b < 0), length)
     # d_r / 2 from a single wall, measured across the wall, not across the heading
     half_l = half * torch.sqrt(1 + sl * sl)
     half_r = half * torch.sqrt(1 + sr * sr)
@@ -339,8 +352,29 @@ def _center(
                     torch.where(has_r, half_r - right, torch.zeros_like(left))),
     )
     # never shift by more than the free half-width on the side it moves to
-    shift = shift.clamp(-half, half)
-    end = start + length[:, None] * u + shift[:, None] * n
+    return shift.clamp(-half, half)
+
+
+def _center(
+    config: PlannerConfig,
+    scan: Scan,
+    start: torch.Tensor,
+    u: torch.Tensor,
+    length: torch.Tensor,
+    diameter: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Direction and length to the middle of the walls seen around the segment's end.
+
+    Across the heading there are two axes, ``n1`` (in the x-y plane) and ``n2``: each
+    hit in the band counts for the one it lies nearer (``|b| > |c|``: ``n1``), and each
+    axis is centred between the walls seen on its two sides. A planar scan of a planar
+    space sees walls along ``n1`` only (``c = 0``), and ``n2`` does not move."""
+    a, b, c, hit, n1, n2 = _along_across(scan, start, u)
+    band = hit & ((a - length[:, None]).abs() <= config.lookahead)
+    half = diameter / 2
+    s1 = _shift(config, a, b, b.abs() > c.abs(), band, length, half)
+    s2 = _shift(config, a, c, c.abs() > b.abs(), band, length, half)
+    end = start + length[:, None] * u + s1[:, None] * n1 + s2[:, None] * n2
     d = end - start
     norm = torch.linalg.vector_norm(d, dim=-1).clamp_min(1e-12)
     return d / norm[:, None], norm  # the segment ends exactly at the centred point

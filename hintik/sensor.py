@@ -28,7 +28,7 @@ from typing import Any
 import torch
 
 from hintik.errors import ConfigError
-from hintik.geometry import cast_rays
+from hintik.world import WallWorld, World
 
 __all__ = ["SensorConfig", "ExploringSensor", "Scan", "Heading", "scan_directions"]
 
@@ -45,6 +45,10 @@ class SensorConfig:
         noise_std: [m] standard deviation of Gaussian range noise on returns (0: none).
         min_opening: [m] the shortest range that counts as an opening when no ray
             reaches ``max_range`` and the planner asks for no more.
+        axis: the end link's axis the sensor looks along (the paper's X_e): ``"x"``
+            (default), ``"y"``, ``"z"``, ``"-x"``, ``"-y"`` or ``"-z"``; most vendor
+            URDFs point their tools along z. The sensor frame (X_s forward, Z_s the
+            gamma_z sweep axis) is the end link's frame turned by :attr:`mount`.
     """
 
     max_range: float = 1.5
@@ -53,8 +57,12 @@ class SensorConfig:
     elevation: tuple[float, ...] = (0.0,)
     noise_std: float = 0.0
     min_opening: float = 0.1
+    axis: str = "x"
 
     def __post_init__(self) -> None:
+        if self.axis not in _MOUNTS:
+            raise ConfigError(f"sensor.axis must be one of {', '.join(_MOUNTS)}, got "
+                              f"{self.axis!r}")
         for name in ("max_range", "sweep", "step"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -67,10 +75,35 @@ class SensorConfig:
             raise ConfigError("sensor.elevation must hold at least one angle")
 
     @property
+    def mount(self) -> torch.Tensor:
+        """``(3, 3)`` the sensor frame's axes (columns X_s, Y_s, Z_s) in the end link's
+        frame: for ``x`` the identity; ``y``: (y, z, x); ``z``: (z, x, y) (a cyclic turn
+        of the axes); ``-a``: that of ``a`` turned half a turn about its Z_s."""
+        return torch.tensor(_MOUNTS[self.axis], dtype=torch.float64).T
+
+    def frame(self, rotation: torch.Tensor) -> torch.Tensor:
+        """``(B, 3, 3)`` the sensor's orientation in base coordinates, from the end link's
+        ``rotation`` ``(B, 3, 3)`` (the same tensor for ``axis = "x"``)."""
+        if self.axis == "x":
+            return rotation
+        return rotation @ self.mount.to(dtype=rotation.dtype, device=rotation.device)
+
+    @property
     def gamma_z(self) -> torch.Tensor:
         """``(Nz,)`` [rad] the sweep angles, symmetric about 0."""
         k = max(1, int(round(self.sweep / self.step)))
         return torch.linspace(-self.sweep / 2, self.sweep / 2, k + 1, dtype=torch.float64)
+
+
+# the sensor frame's axes X_s, Y_s, Z_s (rows) in the end link's frame, by forward axis
+_MOUNTS: dict[str, tuple[tuple[float, ...], ...]] = {
+    "x": ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+    "y": ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (1.0, 0.0, 0.0)),
+    "z": ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+    "-x": ((-1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),
+    "-y": ((0.0, -1.0, 0.0), (0.0, 0.0, -1.0), (1.0, 0.0, 0.0)),
+    "-z": ((0.0, 0.0, -1.0), (-1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+}
 
 
 def scan_directions(gamma_y: torch.Tensor, gamma_z: torch.Tensor) -> torch.Tensor:
@@ -177,16 +210,18 @@ class ExploringSensor:
         self,
         origin: torch.Tensor,
         rotation: torch.Tensor,
-        walls: torch.Tensor,
+        walls: torch.Tensor | World,
         wall_mask: torch.Tensor | None = None,
         rows: torch.Tensor | None = None,
     ) -> Scan:
-        """Scan the walls from the end-effector (the simulator's side: it knows the walls).
+        """Scan the space from the end-effector (the simulator's side: it knows the space).
 
         Args:
             origin: ``(B, 3)`` [m] end-effector position.
             rotation: ``(B, 3, 3)`` end-effector orientation R_0^e.
-            walls: ``(B, W, 2, 3)`` [m]; wall_mask: ``(B, W)`` bool or None.
+            walls: a :class:`~hintik.world.World` of B spaces (planar walls, pipes,
+                meshes), or planar walls ``(B, W, 2, 3)`` [m] with ``wall_mask`` ``(B, W)``
+                bool or None.
             rows: ``(B',)`` long: the arguments are those episodes of the sensor's batch
                 (only their scan counters advance); default: the whole batch. A scan's
                 noise depends only on the episode's seed and its count of scans, so an
@@ -200,12 +235,8 @@ class ExploringSensor:
         Ny, Nz = local.shape[:2]
         dirs = torch.einsum("bij,yzj->byzi", rotation, local)  # (B, Ny, Nz, 3)
         B = origin.shape[0]
-        flat = dirs.reshape(B, Ny * Nz, 3)
-        planar = torch.linalg.vector_norm(flat[..., :2], dim=-1).clamp_min(1e-12)
-        # cast_rays measures the full 3-D direction's parameter; walls are vertical, so the
-        # parameter is already the 3-D length along the (unit) ray.
-        r = cast_rays(origin, flat, walls, wall_mask, math.inf)
-        r = torch.where(planar > 1e-9, r, torch.full_like(r, math.inf))
+        world = walls if isinstance(walls, World) else WallWorld(walls, wall_mask)
+        r = world.cast(origin, dirs.reshape(B, Ny * Nz, 3))
         ranges = torch.clamp(r, max=cfg.max_range).reshape(B, Ny, Nz)
         if cfg.noise_std > 0:
             seed = torch.as_tensor(self._seed, dtype=torch.int64, device=dev).reshape(-1)

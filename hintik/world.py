@@ -120,7 +120,7 @@ class PipeWorld(World):
     centerline: torch.Tensor
     mask: torch.Tensor | None
     radius: torch.Tensor
-    samples: int = 17
+    samples: int = 33
 
     kind: ClassVar[str] = "pipe"
 

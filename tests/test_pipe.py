@@ -281,7 +281,7 @@ def test_free_space_matches_the_reference_test() -> None:
 @pytest.mark.parametrize("moves", [[("z", 0, 1.2)], [("z", 0, 0.8), ("y", 50, 0.9)]],
                          ids=["straight", "bend50"])
 def test_point_clearance_against_trimesh_closest_points(moves: list) -> None:
-    """A lower bound everywhere; exact (to the faceting) inside a straight pipe."""
+    """A lower bound everywhere; exact (to the faceting) in and before a straight pipe."""
     trimesh = pytest.importorskip("trimesh")
     r = 0.15
     c = turns_centerline([0.3, -0.1, 0.2], moves)
@@ -295,8 +295,8 @@ def test_point_clearance_against_trimesh_closest_points(moves: list) -> None:
     got = pipe_point_clearance(_t(x[None]), _t(c[None]), None, r)[0].numpy()
     assert (got > 0).all()
     assert (got <= ref + _FACETS).all()  # a lower bound of the distance to the walls
-    if len(c) == 2:  # exact past the bulkhead; before it, conservative through the opening
-        assert np.abs(got - ref)[:300].max() < _FACETS
+    if len(c) == 2:  # exact in a straight pipe, on both sides of the bulkhead
+        assert np.abs(got - ref).max() < _FACETS
 
 
 def test_link_clearance_is_a_certified_lower_bound() -> None:

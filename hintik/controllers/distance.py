@@ -57,6 +57,7 @@ from hintik.controllers.base import (
 from hintik.errors import ConfigError
 from hintik.geometry import closest_points
 from hintik.linalg import damped_pinv
+from hintik.world import WallWorld, World
 
 if TYPE_CHECKING:
     from hintik.arm import Arm
@@ -236,6 +237,11 @@ class Distance(Controller):
             )
         if walls is None:
             raise ConfigError("controller 'distance' needs the walls (it is the map-aware one)")
+        if isinstance(walls, WallWorld):
+            walls = (walls.walls, walls.mask)
+        elif isinstance(walls, World):
+            raise ConfigError(f"controller 'distance' needs wall segments; it has no "
+                              f"{walls.kind} spaces yet")
         self.walls, self.wall_mask = walls
         frames = self.joint_frames_opt or list(range(1, n + 1))
         signs = self.axis_sign_opt or [1.0] * n

@@ -195,14 +195,21 @@ def pipe_free(points: torch.Tensor, centerline: torch.Tensor, mask: torch.Tensor
 def pipe_point_clearance(points: torch.Tensor, centerline: torch.Tensor,
                          mask: torch.Tensor | None, radius: torch.Tensor | float
                          ) -> torch.Tensor:
-    """``(B, N)`` [m] a 1-Lipschitz lower bound of each point's distance to the solid.
+    """``(B, N)`` [m] a lower bound of each point's distance to the solid.
 
-    Positive in free space, <= 0 on or in a wall. Past the bulkhead:
-    ``min(radius - dist(x, centerline), dist(x, bulkhead annulus))``; before it:
-    ``min(dist(x, annulus), max(radius - dist(x, centerline), -s))`` with ``s`` the
-    signed distance past the bulkhead plane. Exact inside a straight run; on the inside
-    of a bend, and before the bulkhead where the nearest wall lies through the opening,
-    the true distance may be larger.
+    Positive in free space, <= 0 on or in a wall. With ``inner = radius - dist(x,
+    centerline)`` (a lower bound of the distance to every solid point, each at least
+    ``radius`` from the centerline), ``annulus`` the exact distance to the bulkhead's
+    solid face and ``s`` the signed distance past the bulkhead plane:
+
+    * past the bulkhead: ``min(inner, annulus)``, exact inside a straight run (on the
+      inside of a bend the true distance may be larger);
+    * before it: ``max(inner, min(annulus, L_1 - s))``, ``L_1`` the first segment's
+      length. A solid point past the plane at least ``radius`` off the axis is at least
+      ``annulus`` away (its offset along the axis and across it are each no smaller
+      than the rim's); one nearer the axis lies past the first segment's cylinder, at
+      least ``L_1 - s`` away. So before the bulkhead the bound is the exact distance to
+      the rim or face wherever ``L_1 - s`` exceeds it.
     """
     r = torch.as_tensor(radius, dtype=points.dtype, device=points.device).expand(points.shape[0])
     r = r[:, None]
@@ -212,7 +219,8 @@ def pipe_point_clearance(points: torch.Tensor, centerline: torch.Tensor,
     radial = torch.linalg.norm(v - s[..., None] * u[:, None, :], dim=-1)
     annulus = torch.where(radial >= r, s.abs(), torch.hypot(s, r - radial))
     inner = r - _centerline_distance(points, centerline, mask)
-    return torch.where(s < 0, torch.minimum(annulus, torch.maximum(inner, -s)),
+    L1 = torch.linalg.norm(centerline[:, 1] - centerline[:, 0], dim=-1)[:, None]
+    return torch.where(s < 0, torch.maximum(inner, torch.minimum(annulus, L1 - s)),
                        torch.minimum(inner, annulus))
 
 
