@@ -296,14 +296,14 @@ def _simulate(
         )
     world = WorldState(rows=torch.arange(B, device=dev), world=wb, clearance=c0,
                        ended=torch.full((B,), -1, device=dev),
-                       sensor=ExploringSensor(cfg.sensor, seed=seed))
+                       sensor=ExploringSensor(ik.config.sensor, seed=seed))
     ik.reset(th, diameter, world.scan(ik.sensor_pose(kinematics=kin)), seed=seed, walls=wb,
              kinematics=kin)
     world.ended = torch.where(ik.state.status != RUNNING, 0, -1)
     rec, outcomes = _run(sim, ik, world, on_step)
     arrays = rec.stack(outcomes.batch, outcomes.ended)
     return Rollout(
-        arm=arm, spaces=spaces, config=cfg,
+        arm=arm, spaces=spaces, config=ik.config,
         theta=arrays["theta"], joints=arrays["joints"], target=arrays["target"],
         hint=arrays["hint"], iters=arrays["iters"], tracking=arrays["tracking"],
         clearance=arrays["clearance"], psi_ratio=arrays["psi"],

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import torch
@@ -108,7 +108,7 @@ def measured_scan(config: Any, ranges: torch.Tensor, origin: torch.Tensor,
             (:meth:`OnlineIK.sensor_pose`).
     """
     dt, dev = origin.dtype, origin.device
-    gy = torch.tensor(config.elevation, dtype=dt, device=dev)
+    gy = config.gamma_y.to(dtype=dt, device=dev)
     gz = config.gamma_z.to(dtype=dt, device=dev)
     local = scan_directions(gy, gz)
     if tuple(ranges.shape[1:]) != tuple(local.shape[:2]):
@@ -490,7 +490,8 @@ class OnlineIK:
                  controller: Controller | None = None,
                  hint: HintGenerator | None = None) -> None:
         self.arm = arm
-        self.config = config or RunConfig()
+        cfg = config or RunConfig()
+        self.config = replace(cfg, sensor=cfg.sensor.for_arm(arm.is_planar))
         self.controller, self.hints = _components(arm, self.config, controller, hint)
         self._heading = ExploringSensor(self.config.sensor)  # its bisector only
         self._fx: Setup | None = None

@@ -282,16 +282,22 @@ def _along_across(scan: Scan, start: torch.Tensor, u: torch.Tensor
             (rel * n2[:, None, :]).sum(-1), hit, n1, n2)
 
 
-def _free_length(scan: Scan, start: torch.Tensor, u: torch.Tensor, standoff: float
-                 ) -> torch.Tensor:
-    """Longest segment from ``start`` along ``u`` whose end keeps ``standoff`` from every hit.
+def _free_length(scan: Scan, start: torch.Tensor, u: torch.Tensor, standoff: float,
+                 diameter: torch.Tensor) -> torch.Tensor:
+    """Longest segment from ``start`` along ``u`` whose end keeps ``standoff`` from every
+    hit in its way.
 
-    A hit at ``a`` along ``u`` and ``rho`` across it with ``rho < standoff`` ahead of the
-    start bounds the length by ``a - sqrt(standoff^2 - rho^2)``.
+    A hit ahead of the start at ``a`` along ``u`` and ``rho`` across it, with ``rho <
+    min(standoff, d_r / 4)``, bounds the length by ``a - sqrt(standoff^2 - rho^2)``.
+    Hits farther across are the walls beside the way: a segment on the axis of a tube
+    is ``d_r / 2`` from them, so a standoff wider than that would forbid every
+    segment in a narrow tube (a round pipe's two-axis scan sees its walls all around
+    the sensor); ``d_r / 4`` leaves room for a start off the axis by as much.
     """
     a, b, c, hit, _, _ = _along_across(scan, start, u)
     rho = torch.hypot(b, c)  # |b| exactly where c = 0
-    near = hit & (rho < standoff) & (a > 0)
+    width = torch.clamp(diameter / 4, max=standoff)[:, None]
+    near = hit & (rho < width) & (a > 0)
     bound = a - torch.sqrt((standoff**2 - rho * rho).clamp_min(0))
     return torch.where(near, bound, torch.full_like(bound, math.inf)).amin(-1)
 
@@ -442,7 +448,8 @@ def plan_segment(
                              diameter)
         length = torch.where(length >= config.step_length, centred, length)
         # the centred segment must still end `standoff` short of everything the scan saw
-        length = torch.minimum(length, _free_length(scan, start, u, config.standoff))
+        length = torch.minimum(length, _free_length(scan, start, u, config.standoff,
+                                                    diameter))
     prev_dir = path.dirs[ar, (path.count - 1).clamp_min(0)]
     phi_new = torch.where(first, torch.zeros_like(length), signed_angle(prev_dir, u))
     sharp = torch.zeros_like(mask)

@@ -22,7 +22,7 @@ Decisions where the paper is silent (see ``docs/interpretation.md``):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import torch
@@ -30,7 +30,8 @@ import torch
 from hintik.errors import ConfigError
 from hintik.world import WallWorld, World
 
-__all__ = ["SensorConfig", "ExploringSensor", "Scan", "Heading", "scan_directions"]
+__all__ = ["SPATIAL_ELEVATION", "SensorConfig", "ExploringSensor", "Scan", "Heading",
+           "scan_directions"]
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,12 @@ class SensorConfig:
         max_range: [m] the laser's maximum range.
         sweep: [rad] total sweep of gamma_z, centred on X_e.
         step: [rad] angular step of gamma_z.
-        elevation: [rad] the gamma_y planes scanned; ``(0.0,)`` for a planar arm (section 5).
+        elevation: [rad] the gamma_y planes scanned (eq. 1: each plane turned gamma_y
+            about Y_s, then swept over gamma_z about Z_s). ``None`` (the default): chosen
+            for the arm by :meth:`for_arm` (:class:`~hintik.OnlineIK` and
+            :func:`~hintik.simulate` do): ``(0.0,)`` for a planar arm (section 5: a
+            planar arm cannot follow a heading out of its plane), :data:`SPATIAL_ELEVATION`
+            otherwise; a sensor on its own scans the one plane ``gamma_y = 0``.
         noise_std: [m] standard deviation of Gaussian range noise on returns (0: none).
         min_opening: [m] the shortest range that counts as an opening when no ray
             reaches ``max_range`` and the planner asks for no more.
@@ -54,7 +60,7 @@ class SensorConfig:
     max_range: float = 1.5
     sweep: float = math.radians(120.0)
     step: float = math.radians(1.0)
-    elevation: tuple[float, ...] = (0.0,)
+    elevation: tuple[float, ...] | None = None
     noise_std: float = 0.0
     min_opening: float = 0.1
     axis: str = "x"
@@ -71,8 +77,42 @@ class SensorConfig:
             raise ConfigError(f"sensor.sweep must be at most 2 pi rad, got {self.sweep}")
         if not (math.isfinite(self.noise_std) and self.noise_std >= 0):
             raise ConfigError(f"sensor.noise_std must be >= 0, got {self.noise_std}")
-        if not self.elevation:
-            raise ConfigError("sensor.elevation must hold at least one angle")
+        if self.elevation is not None:
+            if not self.elevation:
+                raise ConfigError("sensor.elevation must hold at least one angle")
+            if not all(isinstance(v, (int, float)) and math.isfinite(v)
+                       and abs(v) < math.pi / 2 for v in self.elevation):
+                raise ConfigError(f"sensor.elevation: every gamma_y must be a finite angle "
+                                  f"in (-pi/2, pi/2) rad, got {self.elevation!r}")
+
+    @classmethod
+    def two_axis(cls, planes: int = 25, spread: float = math.radians(120.0),
+                 **settings: Any) -> SensorConfig:
+        """The two-axis scan of eq. (1): ``planes`` gamma_y planes evenly over ``spread``
+        [rad] centred on X_s (an odd count includes gamma_y = 0), each swept over
+        ``sweep`` in ``step`` (``settings``: the other fields)."""
+        if not (isinstance(planes, int) and planes >= 1):
+            raise ConfigError(f"sensor planes must be a positive integer, got {planes!r}")
+        if not (math.isfinite(spread) and 0 <= spread < math.pi):
+            raise ConfigError(f"sensor spread must be in [0, pi) rad, got {spread!r}")
+        if planes == 1:
+            return cls(elevation=(0.0,), **settings)
+        k = planes - 1
+        return cls(elevation=tuple(-spread / 2 + spread * i / k for i in range(planes)),
+                   **settings)
+
+    def for_arm(self, planar: bool) -> SensorConfig:
+        """These settings with ``elevation`` chosen for a planar or spatial arm where it
+        is ``None``."""
+        if self.elevation is not None:
+            return self
+        return replace(self, elevation=(0.0,) if planar else SPATIAL_ELEVATION)
+
+    @property
+    def gamma_y(self) -> torch.Tensor:
+        """``(Ny,)`` [rad] the gamma_y planes (``(0.0,)`` where ``elevation`` is None)."""
+        return torch.tensor(self.elevation if self.elevation is not None else (0.0,),
+                            dtype=torch.float64)
 
     @property
     def mount(self) -> torch.Tensor:
@@ -94,6 +134,9 @@ class SensorConfig:
         k = max(1, int(round(self.sweep / self.step)))
         return torch.linspace(-self.sweep / 2, self.sweep / 2, k + 1, dtype=torch.float64)
 
+
+#: [rad] the gamma_y planes of a spatial arm's scan by default: 25 planes over +-60 deg
+SPATIAL_ELEVATION: tuple[float, ...] = tuple(math.radians(-60.0 + 5.0 * i) for i in range(25))
 
 # the sensor frame's axes X_s, Y_s, Z_s (rows) in the end link's frame, by forward axis
 _MOUNTS: dict[str, tuple[tuple[float, ...], ...]] = {
@@ -229,7 +272,7 @@ class ExploringSensor:
         """
         cfg = self.config
         dt, dev = origin.dtype, origin.device
-        gy = torch.tensor(cfg.elevation, dtype=dt, device=dev)
+        gy = cfg.gamma_y.to(dtype=dt, device=dev)
         gz = cfg.gamma_z.to(dtype=dt, device=dev)
         local = scan_directions(gy, gz)  # (Ny, Nz, 3)
         Ny, Nz = local.shape[:2]

@@ -24,7 +24,7 @@ def brute_ranges(sensor, origin, rotation, walls) -> torch.Tensor:
     """Ranges ``(B, Ny, Nz)`` of rays at the sensor's angles (eq. 1) against vertical
     wall segments, one ray and one wall at a time."""
     B = origin.shape[0]
-    gys, gzs = list(sensor.elevation), sensor.gamma_z.tolist()
+    gys, gzs = sensor.gamma_y.tolist(), sensor.gamma_z.tolist()
     out = np.full((B, len(gys), len(gzs)), sensor.max_range)
     for b in range(B):
         o, R = origin[b].numpy(), rotation[b].numpy()

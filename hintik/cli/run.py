@@ -24,6 +24,7 @@ from hintik.plot import plot_episode, plot_hints
 from hintik.sensor import SensorConfig
 from hintik.space import Space
 from hintik.spaces.pipe import Pipe
+from hintik.world import world_of
 
 __all__ = ["add_parser"]
 
@@ -61,12 +62,17 @@ def _start_pose(text: str, arm: Arm) -> list[float]:
     return theta
 
 
-def _check_start(arm: Arm, space: Space, theta: list[float]) -> None:
+def _check_start(arm: Arm, space: Space | Pipe, theta: list[float]) -> None:
     """Raise :class:`PoseError` if the start pose touches a wall, naming the link."""
     pts = arm.fk(torch.tensor([theta], dtype=torch.float64))[0]  # (F, 3)
-    walls = space.walls_tensor()
-    d = segment_distance(pts[:-1, None], pts[1:, None], walls[None, :, 0], walls[None, :, 1])
-    seg_d = d.amin(-1)  # (F-1,)
+    if isinstance(space, Space):
+        walls = space.walls_tensor()
+        d = segment_distance(pts[:-1, None], pts[1:, None], walls[None, :, 0],
+                             walls[None, :, 1])
+        seg_d = d.amin(-1)  # (F-1,)
+    else:  # each link on its own row of the space's world: its certified clearance
+        links = torch.stack([pts[:-1], pts[1:]], dim=1)  # (F-1, 2, 3)
+        seg_d = world_of([space] * len(links)).clearance(links)
     k = int(seg_d.argmin())
     if float(seg_d[k]) <= _TOUCH:
         raise PoseError(
@@ -149,7 +155,8 @@ def _seed(text: str) -> int:
 
 #: the run's settings as the flags of ``hintik run`` name them (for its error messages)
 FLAGS = {"max_steps": "--max-steps", "sensor.noise_std": "--noise", "planner.depth": "--depth",
-         "seed": "--seed"}
+         "seed": "--seed", "sensor planes": "--scan-planes", "sensor spread": "--scan-spread",
+         "sensor.elevation": "--scan-spread"}
 
 
 def _config(a: argparse.Namespace) -> loop.RunConfig:
@@ -164,11 +171,20 @@ def _config(a: argparse.Namespace) -> loop.RunConfig:
             hint=a.hint,
             seed=a.seed,
             max_steps=a.max_steps,
-            sensor=SensorConfig(noise_std=a.noise),
+            sensor=SensorConfig(noise_std=a.noise, axis=a.sensor_axis,
+                                elevation=_elevation(a.scan_planes, a.scan_spread)),
             planner=PlannerConfig(kind=a.planner, depth=depth),
         )
 
     return with_flags(build, FLAGS)
+
+
+def _elevation(planes: int | None, spread: float) -> tuple[float, ...] | None:
+    """``--scan-planes`` / ``--scan-spread`` -> ``SensorConfig.elevation`` (None: chosen
+    for the arm)."""
+    if planes is None:
+        return None
+    return SensorConfig.two_axis(planes, math.radians(spread)).elevation
 
 
 def _summary_line(s: dict) -> str:
@@ -191,9 +207,9 @@ def _cmd_run(a: argparse.Namespace) -> int:
     check_device(a.device)
     arm = Arm(a.robot, end_link=a.end_link)
     space = Space.load(a.space)
-    if isinstance(space, Pipe):
-        raise SpaceError(f"{shown(a.space)}: a round pipe; `hintik run` simulates "
-                         "planar spaces only so far")
+    if a.plot is not None and not isinstance(space, Space):
+        raise SpaceError(f"{shown(a.space)}: --plot draws planar spaces; this is a "
+                         f"{space.kind}")
     th = _theta0(a.theta0, arm, space, a.space)
     out = _writable(a.out, "--out", ".npz")
     plot = _writable(a.plot, "--plot")
@@ -241,6 +257,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="path length to travel [m] before 'reached' (default: as far as it can)",
     )
     r.add_argument("--noise", type=float, default=0.0, help="range noise std [m]")
+    r.add_argument("--sensor-axis", default="x", choices=("x", "y", "z", "-x", "-y", "-z"),
+                   help="the end link's axis the sensor looks along (default: x, the paper's "
+                   "X_e; most vendor URDFs point their tools along z)")
+    r.add_argument("--scan-planes", type=int, default=None,
+                   help="gamma_y planes of the two-axis scan, eq. (1) (default: 1 for a planar "
+                   "arm, 25 for a spatial one)")
+    r.add_argument("--scan-spread", type=float, default=120.0,
+                   help="the planes' spread of gamma_y [deg] (default: 120)")
     r.add_argument("--device", default="cpu",
                    help="torch device of the rollout: cpu (default), cuda, cuda:N")
     r.add_argument("--out", help="write the result .npz here")

@@ -10,9 +10,8 @@ import numpy as np
 import torch
 
 from hintik.arm import Arm, bundled_robots
-from hintik.errors import ConfigError, SpaceError
+from hintik.errors import ConfigError
 from hintik.space import Space
-from hintik.spaces.pipe import Pipe
 
 __all__: list[str] = []
 
@@ -55,9 +54,5 @@ class _Cache:
         if name not in self.files:
             p = Path(name)
             local = p if p.is_absolute() else self.base_dir / p
-            space = Space.load(local if local.is_file() else name)
-            if isinstance(space, Pipe):
-                raise SpaceError(f"space {name!r}: a round pipe; sweeps simulate planar spaces "
-                                 "only so far")
-            self.files[name] = space
+            self.files[name] = Space.load(local if local.is_file() else name)
         return self.files[name]

@@ -72,7 +72,7 @@ def _normalise(raw: Mapping[str, Any], cache: _Cache, where: str) -> dict[str, A
         for k in _NETWORK_KEYS:
             p[k] = None
     _tube_settings(p)
-    _start_pose(p, cache.arm(p["robot"]), where)
+    _start_pose(p, cache.arm(p["robot"]), where, cache)
     return p
 
 
@@ -114,8 +114,14 @@ def _tube_settings(p: dict[str, Any]) -> None:
             p[k] = None
 
 
-def _start_pose(p: dict[str, Any], arm: Any, where: str) -> None:
-    """Fill the bundled start pose; check its length and joint limits."""
+def _start_pose(p: dict[str, Any], arm: Any, where: str, cache: _Cache) -> None:
+    """Fill the start pose (the space file's suggestion for the robot, else the robot's
+    bundled one); check its length and joint limits."""
+    suggested = {}
+    if p["theta0_deg"] is None and p["space"] is not None:
+        suggested = cache.space_file(p["space"]).start_poses
+    if p["theta0_deg"] is None and p["robot"] in suggested:
+        p["theta0_deg"] = [float(x) for x in suggested[p["robot"]]]
     if p["theta0_deg"] is None:
         if p["robot"] not in START_POSES:
             raise ConfigError(
@@ -152,6 +158,13 @@ def _draw(rng: np.random.Generator, dist: str, args: tuple[Any, ...]) -> Any:
     return args[int(rng.integers(len(args)))]
 
 
+def _space_kind(params: dict[str, Any], cache: _Cache) -> str:
+    """The kind of the episode's space: ``planar`` (a file's walls or a built tube),
+    ``pipe``, ``mesh``."""
+    name = params.get("space")
+    return "planar" if name is None else str(cache.space_file(name).kind)
+
+
 def expand(spec: SweepSpec, *, cache: _Cache | None = None) -> list[EpisodeSpec]:
     """Every episode of the sweep, duplicates (same normalised parameters) once.
 
@@ -178,6 +191,9 @@ def expand(spec: SweepSpec, *, cache: _Cache | None = None) -> list[EpisodeSpec]
                 continue
             seen.add(eid)
             gkey = {k: v for k, v in params.items() if k not in PER_EPISODE}
+            kind = _space_kind(params, cache)
+            if kind != "planar":  # one batch holds spaces of one kind (planar: as before)
+                gkey["space kind"] = kind
             gk = json.dumps(gkey, sort_keys=True)
             if gk not in groups:
                 groups[gk] = _hash(gkey)

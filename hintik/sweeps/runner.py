@@ -14,11 +14,10 @@ import torch
 
 from hintik.arm import Arm
 from hintik.loop import simulate
-from hintik.metrics import clearance
-from hintik.space import SpaceBatch
 from hintik.sweeps.batches import BatchSpec, _run_config
 from hintik.sweeps.cache import _Cache
 from hintik.sweeps.expansion import EpisodeSpec
+from hintik.world import world_of
 
 __all__ = ["BatchResult", "run_batch", "INVALID_START"]
 
@@ -120,9 +119,9 @@ def run_batch(
 
 def _valid_starts(arm: Any, batch: BatchSpec, theta0: np.ndarray) -> list[int]:
     """The batch's episodes whose start pose is clear of their space."""
-    sb = SpaceBatch.build(list(batch.spaces), batch.size, torch.float64, "cpu")
+    world = world_of(list(batch.spaces), torch.float64, "cpu", planar_arm=arm.is_planar)
     kin = arm.kinematics(torch.as_tensor(theta0, dtype=torch.float64))
-    ok = (clearance(kin.points, sb.walls, sb.mask) > 0).numpy()
+    ok = (world.clearance(kin.points) > 0).numpy()
     return [b for b in range(batch.size) if ok[b]]
 
 

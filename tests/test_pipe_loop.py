@@ -1,0 +1,187 @@
+"""Round pipes in the closed loop: the 2-D/3-D consistency, the two-axis scan, the sensor
+axis, the 3-D planner's centring, and batches of pipes.
+
+References are independent of the code under test: the planar loop on the equivalent
+2-D tube, eq. (1) written out per ray, and the pipe's axis known by construction.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+import hintik
+from hintik.errors import ConfigError, SpaceError
+from hintik.loop import RunConfig, simulate
+from hintik.planner import PlannerConfig, new_path, plan_segment
+from hintik.scenarios import START_POSES
+from hintik.sensor import SPATIAL_ELEVATION, ExploringSensor, SensorConfig
+from hintik.space import Space, tube
+from hintik.spaces.pipe import pipe
+from hintik.spaces.pipe_geometry import pipe_free
+from hintik.world import PipeWorld, world_of
+
+MOUTH = np.array([1.012069469601, 0.484183142358, 0.0])  # the suite tubes' mouth
+START = np.radians(START_POSES["planar3"])
+
+
+def _straight_pair(d: float, length: float = 5.0) -> tuple:
+    """A straight pipe in z = 0 and its 2-D section: the tube's two walls at +-d/2 and
+    the bulkhead's two half-lines beside the opening."""
+    c = np.stack([MOUTH, MOUTH + [length, 0.0, 0.0]])
+    r = d / 2
+    t = tube(c, d)
+    bulk = np.array([[[MOUTH[0], MOUTH[1] + r, 0], [MOUTH[0], MOUTH[1] + 50, 0]],
+                     [[MOUTH[0], MOUTH[1] - r, 0], [MOUTH[0], MOUTH[1] - 50, 0]]])
+    flat = Space(name="section", diameter=d, walls=np.concatenate([t.walls, bulk]),
+                 centerline=t.centerline)
+    return pipe(c, d, name="straight"), flat
+
+
+@pytest.mark.parametrize("controller", ["hint-nn", "pinv"])
+def test_a_planar_arm_in_a_pipe_runs_the_episode_of_its_2d_section(controller: str) -> None:
+    """The issue's consistency test: one gamma_y = 0 plane, the pipe's axis in the arm's
+    plane; the same episode as in the equivalent 2-D tube, to 1e-9. The clearance is the
+    pipe's certified lower bound: at most the exact 2-D one, and within half the sample
+    spacing along a link of it."""
+    arm = hintik.Arm("planar3")
+    p, flat = _straight_pair(1.0)
+    cfg = RunConfig(controller=controller, max_steps=700)
+    a = simulate(arm, p, START, cfg)
+    b = simulate(arm, flat, START, cfg)
+    assert a.status == b.status and a.reason == b.reason
+    assert a.theta.shape == b.theta.shape and a.theta.shape[1] > 300
+    np.testing.assert_allclose(a.theta, b.theta, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.joints, b.joints, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a.target, b.target, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(a.length, b.length)
+    h = max(arm.link_lengths) / (PipeWorld.samples - 1)
+    assert (a.clearance <= b.clearance + 1e-9).all()
+    assert (a.clearance >= b.clearance - h / 2 - 1e-9).all()
+    assert a.episode(0).summary()["depth_m"] == pytest.approx(
+        b.episode(0).summary()["depth_m"], abs=1e-9)
+
+
+def test_a_batch_of_pipes_runs_each_episode_as_alone() -> None:
+    arm = hintik.Arm("planar3")
+    rng = np.random.default_rng(3)
+    pipes = []
+    for k in range(3):
+        turn = math.radians(rng.uniform(-40, 40))
+        c = [MOUTH, MOUTH + [0.8 + 0.2 * k, 0, 0]]
+        c.append(c[-1] + 3.0 * np.array([math.cos(turn), math.sin(turn), 0.0]))
+        pipes.append(pipe(np.stack(c), rng.uniform(0.9, 1.1), name=f"p{k}"))
+    cfg = RunConfig(controller="hint-pinv", max_steps=400)
+    both = simulate(arm, pipes, np.stack([START] * 3), cfg)
+    for k, p in enumerate(pipes):
+        one = simulate(arm, p, START, cfg)
+        ep, alone = both.episode(k), one.episode(0)
+        assert ep.status == alone.status and ep.reason == alone.reason
+        np.testing.assert_allclose(ep.theta, alone.theta, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ep.clearance, alone.clearance, rtol=0, atol=1e-12)
+
+
+def test_a_batch_of_planar_spaces_and_pipes_is_refused() -> None:
+    p, flat = _straight_pair(1.0)
+    with pytest.raises(SpaceError, match="one batch holds spaces of one kind"):
+        world_of([p, flat])
+
+
+def _eq1(gy: float, gz: float) -> np.ndarray:
+    """Eq. (1) written out: R_z(gz) R_y(gy) [1, 0, 0]."""
+    Rz = np.array([[math.cos(gz), -math.sin(gz), 0], [math.sin(gz), math.cos(gz), 0],
+                   [0, 0, 1]])
+    Ry = np.array([[math.cos(gy), 0, math.sin(gy)], [0, 1, 0],
+                   [-math.sin(gy), 0, math.cos(gy)]])
+    return Rz @ Ry @ np.array([1.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("axis", ["x", "y", "z", "-x", "-y", "-z"])
+def test_the_sensor_frame_looks_along_its_axis_and_is_a_rotation(axis: str) -> None:
+    rng = np.random.default_rng(5)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    R = torch.tensor(q * np.sign(np.linalg.det(q)))[None]
+    S = SensorConfig(axis=axis).frame(R)[0].numpy()
+    sign, name = (-1.0, axis[1]) if axis.startswith("-") else (1.0, axis)
+    np.testing.assert_allclose(S[:, 0], sign * R[0, :, "xyz".index(name)].numpy(), atol=1e-15)
+    np.testing.assert_allclose(S.T @ S, np.eye(3), atol=1e-14)
+    assert np.linalg.det(S) == pytest.approx(1.0, abs=1e-14)
+
+
+def test_an_unknown_sensor_axis_is_one_clear_error() -> None:
+    with pytest.raises(ConfigError, match="sensor.axis must be one of x, y, z, -x, -y, -z"):
+        SensorConfig(axis="w")
+
+
+def test_the_two_axis_scan_follows_eq_1_in_the_sensor_frame() -> None:
+    """Every ray of a two-axis scan is eq. (1)'s direction turned by the sensor frame,
+    and its range is where that ray leaves a pipe (checked by bisection on the pipe's
+    free-space test, independent of the analytic ray caster)."""
+    cfg = SensorConfig.two_axis(planes=5, spread=math.radians(80), sweep=math.radians(60),
+                                step=math.radians(15), axis="z")
+    c = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.7], [0.5, 0.2, 1.3]])
+    world = world_of([pipe(c, 0.3)])
+    rng = np.random.default_rng(8)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    R = torch.tensor(q * np.sign(np.linalg.det(q)))[None]
+    o = torch.tensor([[0.02, -0.03, 0.2]], dtype=torch.float64)
+    scan = ExploringSensor(cfg).scan(o, cfg.frame(R), world)
+    S = cfg.frame(R)[0].numpy()
+    cl = torch.tensor(c)[None]
+    for i, gy in enumerate(cfg.gamma_y.tolist()):
+        for k, gz in enumerate(cfg.gamma_z.tolist()):
+            u = S @ _eq1(gy, gz)
+            np.testing.assert_allclose(scan.directions[0, i, k].numpy(), u, atol=1e-15)
+            t = float(scan.ranges[0, i, k])
+            if t >= cfg.max_range:
+                continue
+            pts = o.numpy()[0] + np.array([t - 1e-6, t + 1e-6])[:, None] * u
+            free = pipe_free(torch.tensor(pts)[None], cl, None, 0.15)[0].tolist()
+            assert free == [True, False]
+
+
+def test_a_spatial_arm_gets_the_two_axis_scan_by_default() -> None:
+    spatial = hintik.OnlineIK(hintik.Arm("spatial7"), RunConfig(controller="pinv"))
+    assert spatial.config.sensor.elevation == SPATIAL_ELEVATION
+    assert hintik.OnlineIK(hintik.Arm("planar3")).config.sensor.elevation == (0.0,)
+    assert SensorConfig.two_axis(3, math.radians(40)).elevation == pytest.approx(
+        (-math.radians(20), 0.0, math.radians(20)))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_3d_planner_centres_the_segment_in_a_round_pipe(seed: int) -> None:
+    """From a point off the axis of a straight pipe, heading along it, the centred
+    segment's end lies near the axis in both directions across it; a single scan plane
+    can only centre within its plane."""
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    r = 0.15
+    c = np.stack([-0.5 * axis, 3.0 * axis])
+    world = world_of([pipe(c, 2 * r)])
+    off = np.cross(axis, rng.normal(size=3))
+    off *= rng.uniform(0.03, 0.07) / np.linalg.norm(off)
+    x_s = axis
+    y_s = np.cross([0.0, 0.0, 1.0], x_s)
+    y_s /= np.linalg.norm(y_s)
+    R = torch.tensor(np.stack([x_s, y_s, np.cross(x_s, y_s)], axis=1))[None]
+    o = torch.tensor(off)[None]
+    errs = {}
+    for planes in (1, 25):
+        cfg = SensorConfig.two_axis(planes, math.radians(120))
+        sensor = ExploringSensor(cfg)
+        scan = sensor.scan(o, R, world)
+        head = sensor.heading(scan, R, needed=0.35)
+        pcfg = PlannerConfig(segment_length=0.25, lookahead=0.1)
+        path, fail, _ = plan_segment(new_path(1, 4, o), pcfg, head, scan, torch.tensor([2 * r]),
+                                     torch.ones(1, dtype=torch.bool))
+        assert not bool(fail[0])
+        end = (path.vertices[0, 0] + path.lengths[0, 0] * path.dirs[0, 0]).numpy()
+        across = end - (end @ axis) * axis
+        errs[planes] = float(np.linalg.norm(across))
+    start = float(np.linalg.norm(off))
+    assert errs[25] < 0.25 * start  # centred in both directions
+    assert errs[25] < 0.5 * errs[1]  # one plane centres only within itself
