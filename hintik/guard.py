@@ -198,21 +198,30 @@ class Opening(Limit):
     """A link crossing the mouth crosses it within ``margin * d_r / 2`` of the path's start.
 
     Reported as ``cone``: the opening is the base of the first link's cone.
+
+    Args:
+        margin: the cone margin.
+        planar: the arm moves in the plane of the path: the crossing's offset is
+            interpolated from the signed side of the path, exactly. Otherwise from the
+            distance to the path's line, which is convex along a link: the interpolated
+            value is an upper bound of the crossing's true offset (conservative).
     """
 
     reason = "cone"
 
-    def __init__(self, margin: float) -> None:
+    def __init__(self, margin: float, planar: bool = True) -> None:
         self.margin = margin
+        self.planar = planar
 
     def violated(self, c: Candidate) -> torch.Tensor:
-        arc, side, _ = c.link_fields()
+        arc, side, dist = c.link_fields()
         assert c.diameter is not None
         lim = self.margin * c.diameter[:, None] / 2
         a0, a1 = arc[..., :-1], arc[..., 1:]
         crosses = (a0 <= 0) != (a1 <= 0)
         f = (-a0 / torch.where(crosses, a1 - a0, torch.ones_like(a0))).clamp(0, 1)
-        lateral = side[..., :-1] + f * (side[..., 1:] - side[..., :-1])
+        off = side if self.planar else dist
+        lateral = off[..., :-1] + f * (off[..., 1:] - off[..., :-1])
         return (crosses & (lateral.abs() > lim[..., None])).flatten(1).any(-1)
 
 
@@ -234,10 +243,10 @@ class Seen(Limit):
     def violated(self, c: Candidate) -> torch.Tensor:
         if c.joints is None or c.seen is None or c.seen_mask is None:
             return torch.zeros(c.dtheta.shape[0], dtype=torch.bool, device=c.dtheta.device)
-        # |p - a - t d|^2 on (B, P, n) arrays from two batched products (no (B, P, n, 2))
-        a = c.joints[:, :-1, :2]  # (B, n, 2)
-        d = c.joints[:, 1:, :2] - a
-        p = c.seen[..., :2]  # (B, P, 2)
+        # |p - a - t d|^2 on (B, P, n) arrays from two batched products (no (B, P, n, 3))
+        a = c.joints[:, :-1]  # (B, n, 3)
+        d = c.joints[:, 1:] - a
+        p = c.seen  # (B, P, 3)
         rel_d = torch.bmm(p, d.mT) - (a * d).sum(-1)[:, None, :]  # (p - a) . d
         dd = (d * d).sum(-1)[:, None, :]
         rel2 = ((p * p).sum(-1)[..., None] - 2 * torch.bmm(p, a.mT)
@@ -283,14 +292,15 @@ class Guard:
     @classmethod
     def standard(cls, *, max_step: float, tol: float, lower: torch.Tensor,
                  upper: torch.Tensor, cone_margin: float | None,
-                 seen_clearance: float | None = None) -> Guard:
+                 seen_clearance: float | None = None, planar: bool = True) -> Guard:
         """hintik's guard: reach, joint step, joint limits, tracking, then (for hint
         controllers, ``cone_margin`` given) the cone and the opening, then (with
-        ``seen_clearance``) the clearance from what the scans saw."""
+        ``seen_clearance``) the clearance from what the scans saw. ``planar``: the arm
+        is planar (the opening's exact 2-D test)."""
         limits: list[Limit] = [Reach(max_step, tol), JointStep(max_step),
                                JointLimits(lower, upper), Tracking(tol)]
         if cone_margin is not None:
-            limits += [Cone(cone_margin), Opening(cone_margin)]
+            limits += [Cone(cone_margin), Opening(cone_margin, planar)]
             if seen_clearance is not None:
                 limits.append(Seen(seen_clearance))
         return cls(limits)

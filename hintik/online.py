@@ -157,7 +157,7 @@ class Setup:
                 max_step=cfg.max_joint_step, tol=cfg.tracking_tol, lower=lo, upper=hi,
                 cone_margin=cfg.cone_margin if ctrl.guarded else None,
                 seen_clearance=(cfg.sensor.max_range * cfg.sensor.step if cfg.scan_memory
-                                else None))
+                                else None), planar=arm.is_planar)
         else:
             guard = Guard.unguarded()
         return cls(

@@ -42,6 +42,7 @@ __all__ = [
     "project",
     "psi_max",
     "signed_angle",
+    "turn_axes",
     "window",
     "Segments",
 ]
@@ -189,6 +190,21 @@ def signed_angle(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     dot = (u * v).sum(-1)
     mag = torch.atan2(torch.linalg.vector_norm(cross, dim=-1), dot)
     return torch.where(cross[..., 2] < 0, -mag, mag)
+
+
+def turn_axes(path: Path) -> torch.Tensor:
+    """``(B, S, 3)`` the unit normal of the plane of each turn phi_i (eq. 2), from segment
+    i-1 to segment i: ``u_{i-1} x u_i`` normalised (its sense makes the turn positive
+    about it); zero for the first segment, unused slots and straight continuations.
+    For a planar path it is +-z, and ``phi`` carries the same sign."""
+    d = path.dirs
+    prev = torch.cat([d[:, :1], d[:, :-1]], dim=1)
+    n = torch.linalg.cross(prev, d, dim=-1)
+    norm = torch.linalg.vector_norm(n, dim=-1, keepdim=True)
+    used = (torch.arange(d.shape[1], device=d.device)[None, :] < path.count[:, None])
+    ok = (norm > 1e-12) & used[..., None]
+    return torch.where(ok, n / torch.where(ok, norm, torch.ones_like(norm)),
+                       torch.zeros_like(n))
 
 
 def psi_max(diameter: torch.Tensor, link_lengths: torch.Tensor) -> torch.Tensor:

@@ -8,6 +8,7 @@ References are independent of the code under test: the planar loop on the equiva
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -16,7 +17,7 @@ import torch
 import hintik
 from hintik.errors import ConfigError, SpaceError
 from hintik.loop import RunConfig, simulate
-from hintik.planner import PlannerConfig, new_path, plan_segment
+from hintik.planner import PlannerConfig, new_path, plan_segment, turn_axes
 from hintik.scenarios import START_POSES
 from hintik.sensor import SPATIAL_ELEVATION, ExploringSensor, SensorConfig
 from hintik.space import Space, tube
@@ -185,3 +186,24 @@ def test_the_3d_planner_centres_the_segment_in_a_round_pipe(seed: int) -> None:
     start = float(np.linalg.norm(off))
     assert errs[25] < 0.25 * start  # centred in both directions
     assert errs[25] < 0.5 * errs[1]  # one plane centres only within itself
+
+
+def test_the_turn_axes_are_the_planes_of_eq_2_between_3d_segments() -> None:
+    """Each turn's axis is normal to both segments, and turning the earlier direction by
+    |phi_i| about it gives the later one (Rodrigues' formula)."""
+    rng = np.random.default_rng(2)
+    B, S = 3, 5
+    dirs = rng.normal(size=(B, S, 3))
+    dirs /= np.linalg.norm(dirs, axis=-1, keepdims=True)
+    path = new_path(B, S, torch.zeros(B, 3, dtype=torch.float64))
+    path = replace(path, dirs=torch.tensor(dirs), count=torch.tensor([5, 3, 1]))
+    ax = turn_axes(path).numpy()
+    for b, cnt in enumerate([5, 3, 1]):
+        assert np.all(ax[b, 0] == 0) and np.all(ax[b, cnt:] == 0)
+        for i in range(1, cnt):
+            u, v, k = dirs[b, i - 1], dirs[b, i], ax[b, i]
+            phi = math.acos(np.clip(u @ v, -1, 1))
+            rot = (u * math.cos(phi) + np.cross(k, u) * math.sin(phi)
+                   + k * (k @ u) * (1 - math.cos(phi)))
+            np.testing.assert_allclose(rot, v, atol=1e-12)
+            assert abs(k @ u) < 1e-12 and abs(k @ v) < 1e-12
