@@ -20,6 +20,7 @@ time at the same B measured in the same run. Planar walls are scanned by planar3
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -72,6 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "docs" / "geometry.md"))
     a = ap.parse_args(argv)
     t_start = time.perf_counter()
+    m, load0 = machine_info(), os.getloadavg()[0]
     rows = []
     base: dict[tuple[str, int], float] = {}
     for kind, robot, space_name, cfg in _cases():
@@ -99,7 +101,10 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"Written by `python benchmarks/geometry.py` in {time.perf_counter() - t_start:.0f} s.",
         "",
-        f"Machine: {machine_info()}.",
+        f"Machine: {m.get('cpu', '?')}, {m.get('cores', '?')} cores, torch "
+        f"{m.get('torch', '?')}, {m.get('threads', '?')} threads, Python "
+        f"{m.get('python', '?')}; load average {load0:.2f} at the start, "
+        f"{os.getloadavg()[0]:.2f} at the end; float64.",
         "",
         "scan: one exploring-sensor scan of B sensors (every ray; the simulator scans at "
         "each replan, every segment_length / step_length = 50 control steps); clearance: "
