@@ -23,7 +23,9 @@ import pytest
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
 
+import hintik  # noqa: E402
 from hintik.errors import ConfigError, OutputError  # noqa: E402
+from hintik.random_tubes import random_episode  # noqa: E402
 from hintik.sweeps import (  # noqa: E402
     BatchSpec,
     expand,
@@ -35,6 +37,7 @@ from hintik.sweeps import (  # noqa: E402
     run_batch,
     sweep,
 )
+from hintik.sweeps.expansion import _hash  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "sweep.toml"
@@ -378,3 +381,57 @@ def test_docs_list_every_parameter() -> None:
     doc = (ROOT / "docs" / "sweeps.md").read_text()
     missing = [k for k in PARAMS if f"| `{k}` |" not in doc]
     assert not missing
+
+
+# ---------------------------------------------------------------- the random tube sampler
+def test_random_tube_sampler_draws_random_episodes_and_runs_them_as_simulate_does() -> None:
+    """``tube.random_seed`` in ``[random]``: each episode's tube and start pose are
+    ``random_episode(arm, seed)``'s, and its result is what ``simulate`` gives on them."""
+    spec = parse_sweep({
+        "sweep": {"samples": 3, "sample_seed": 5},
+        "fixed": {"robot": "planar3", "controller": "hint-pinv", "run": {"max_steps": 80}},
+        "random": {"tube": {"random_seed": {"randint": [0, 10**6]}}},
+    })
+    eps = expand(spec)
+    assert len(eps) == 3 and len({e.params["tube.random_seed"] for e in eps}) == 3
+    assert all(e.params["tube.diameter"] is None for e in eps)  # replaced by the random tube
+    [batch] = plan(spec)
+    arm = hintik.Arm("planar3")
+    res = run_batch(batch, keep_rollout=True, threads=1)
+    for i, e in enumerate(batch.episodes):
+        tube, th = random_episode(arm, seed=e.params["tube.random_seed"])
+        np.testing.assert_array_equal(batch.spaces[i].walls, tube.walls)
+        np.testing.assert_allclose(np.radians(e.params["theta0_deg"]), th, rtol=0, atol=1e-12)
+        ref = hintik.simulate(arm, tube, th, hintik.RunConfig(controller="hint-pinv",
+                                                                max_steps=80)).episode(0)
+        got = res.rollout.episode(i)
+        assert got.status == ref.status and got.reason == ref.reason
+        np.testing.assert_allclose(got.theta, ref.theta, rtol=0, atol=1e-9)
+
+
+def test_ids_of_sweeps_without_the_later_settings_are_unchanged() -> None:
+    """An episode id hashes every setting; ``tube.random_seed``, added later, only where
+    it is set, so the ids (and the resume) of earlier sweep files stay as they were."""
+    e = expand(parse_sweep(SMALL))[0]
+    old = {k: v for k, v in e.params.items() if k != "tube.random_seed"}
+    assert e.params["tube.random_seed"] is None and e.episode_id == _hash(old)
+
+
+def test_pipes_sweep_in_batches_of_their_own(tmp_path: Path) -> None:
+    """A grid over a planar tube and a round pipe: one batch per kind of space, and the
+    pipe's episode as ``simulate`` runs it."""
+    mouth = [1.012069469601, 0.484183142358, 0.0]
+    bend = hintik.pipe([mouth, [1.8, 0.484, 0.0], [3.3, 1.5, 0.0]], 1.0, name="flat")
+    bend.save(tmp_path / "flat.json")
+    cfg = _write(tmp_path / "s.toml",
+                 '[fixed]\nrun.max_steps = 60\ncontroller = "pinv"\n'
+                 '[grid]\nspace = ["planar3-bend45L", "flat.json"]\n')
+    bs = plan(load_sweep(cfg))
+    assert sorted(s.kind for b in bs for s in b.spaces) == ["pipe", "planar"]
+    assert len(bs) == 2 and len({b.group_id for b in bs}) == 2
+    [pb] = [b for b in bs if b.spaces[0].kind == "pipe"]
+    got = run_batch(pb, keep_rollout=True, threads=1).rollout.episode(0)
+    ref = hintik.simulate(hintik.Arm("planar3"), bend, np.radians([165, -153, -11]),
+                          hintik.RunConfig(controller="pinv", max_steps=60)).episode(0)
+    assert got.status == ref.status
+    np.testing.assert_allclose(got.theta, ref.theta, rtol=0, atol=1e-12)

@@ -55,6 +55,8 @@ def _space(params: Mapping[str, Any], cache: _Cache, where: str) -> Any:
             return cache.space_file(params["space"])
         except HintikError as exc:
             raise ConfigError(f"{where}: space: {exc}") from None
+    if params["tube.random_seed"] is not None:
+        return cache.random_episode(params["robot"], params["tube.random_seed"])[0]
     moves = params["tube.moves"] or [
         [0.0, params["tube.straight"]],
         [params["tube.bend_deg"], params["tube.length"]],

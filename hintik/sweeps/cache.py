@@ -11,6 +11,7 @@ import torch
 
 from hintik.arm import Arm, bundled_robots
 from hintik.errors import ConfigError
+from hintik.random_tubes import random_episode
 from hintik.space import Space
 
 __all__: list[str] = []
@@ -24,6 +25,7 @@ class _Cache:
         self.arms: dict[str, Any] = {}
         self.mouths: dict[tuple, np.ndarray] = {}
         self.files: dict[str, Any] = {}
+        self.randoms: dict[tuple[str, int], tuple[Any, np.ndarray]] = {}
 
     def robot_source(self, robot: str) -> str | bytes:
         """A bundled name stays a name; a file (relative to the sweep file) is read as bytes."""
@@ -49,6 +51,15 @@ class _Cache:
             th = torch.tensor(np.radians(theta0_deg), dtype=torch.float64)[None]
             self.mouths[key] = self.arm(robot).fk(th)[0, -1].numpy()
         return self.mouths[key]
+
+    def random_episode(self, robot: str, seed: int) -> tuple[Any, np.ndarray]:
+        """The random tube and start pose [deg] of :func:`~hintik.random_tubes.random_episode`
+        for ``robot`` from ``seed`` (the tube named ``random-<seed>``)."""
+        key = (robot, int(seed))
+        if key not in self.randoms:
+            sp, th = random_episode(self.arm(robot), seed=int(seed), name=f"random-{seed}")
+            self.randoms[key] = (sp, np.degrees(th))
+        return self.randoms[key]
 
     def space_file(self, name: str) -> Any:
         if name not in self.files:

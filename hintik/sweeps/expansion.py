@@ -18,7 +18,7 @@ import torch
 
 from hintik.controllers import CONTROLLERS
 from hintik.controllers.hint_nn import HintNN
-from hintik.errors import ConfigError, UnknownNameError
+from hintik.errors import ConfigError, HintikError, UnknownNameError
 from hintik.hints import HINTS, make_hint
 from hintik.network import NetworkConfig
 from hintik.scenarios import START_POSES
@@ -105,10 +105,15 @@ def _network_settings(p: dict[str, Any], variant: str | None, gain: bool) -> Non
 
 
 def _tube_settings(p: dict[str, Any]) -> None:
-    """Blank the tube builder's settings that a space file or turtle moves replace."""
+    """Blank the tube builder's settings that a space file, a random tube or turtle moves
+    replace."""
     if p["space"] is not None:
         for k in _TUBE_KEYS:
             p[k] = None
+    elif p["tube.random_seed"] is not None:
+        for k in _TUBE_KEYS:
+            if k != "tube.random_seed":
+                p[k] = None
     elif p["tube.moves"] is not None:
         for k in ("tube.straight", "tube.bend_deg", "tube.length"):
             p[k] = None
@@ -119,7 +124,13 @@ def _start_pose(p: dict[str, Any], arm: Any, where: str, cache: _Cache) -> None:
     bundled one); check its length and joint limits."""
     suggested = {}
     if p["theta0_deg"] is None and p["space"] is not None:
-        suggested = cache.space_file(p["space"]).start_poses
+        suggested = _space_file(p, cache, where).start_poses
+    if p["theta0_deg"] is None and p["tube.random_seed"] is not None:
+        try:
+            th = cache.random_episode(p["robot"], p["tube.random_seed"])[1]
+        except HintikError as exc:
+            raise ConfigError(f"{where}: tube.random_seed: {exc}") from None
+        suggested = {p["robot"]: [float(x) for x in th]}
     if p["theta0_deg"] is None and p["robot"] in suggested:
         p["theta0_deg"] = [float(x) for x in suggested[p["robot"]]]
     if p["theta0_deg"] is None:
@@ -158,11 +169,31 @@ def _draw(rng: np.random.Generator, dist: str, args: tuple[Any, ...]) -> Any:
     return args[int(rng.integers(len(args)))]
 
 
-def _space_kind(params: dict[str, Any], cache: _Cache) -> str:
+#: settings added after sweeps were first written: left out of an episode's id where
+#: unset, so that the ids of earlier sweeps (and their resume) stay what they were
+_LATER_KEYS = ("tube.random_seed",)
+
+
+def _identity(params: dict[str, Any]) -> dict[str, Any]:
+    """The parameters an episode's id hashes: all but the later settings left unset."""
+    return {k: v for k, v in params.items() if not (k in _LATER_KEYS and v is None)}
+
+
+def _space_file(params: dict[str, Any], cache: _Cache, where: str) -> Any:
+    """The episode's space file (loaded once), or None for a built tube."""
+    if params.get("space") is None:
+        return None
+    try:
+        return cache.space_file(params["space"])
+    except HintikError as exc:
+        raise ConfigError(f"{where}: space: {exc}") from None
+
+
+def _space_kind(params: dict[str, Any], cache: _Cache, where: str) -> str:
     """The kind of the episode's space: ``planar`` (a file's walls or a built tube),
     ``pipe``, ``mesh``."""
-    name = params.get("space")
-    return "planar" if name is None else str(cache.space_file(name).kind)
+    space = _space_file(params, cache, where)
+    return "planar" if space is None else str(space.kind)
 
 
 def expand(spec: SweepSpec, *, cache: _Cache | None = None) -> list[EpisodeSpec]:
@@ -186,12 +217,12 @@ def expand(spec: SweepSpec, *, cache: _Cache | None = None) -> list[EpisodeSpec]
             where = spec.source + (f" (sample {s})" if spec.samples else "")
             desc = ", ".join(f"{k}={raw[k]!r}" for k in keys)
             params = _normalise(raw, cache, f"{where}: episode {desc}" if desc else where)
-            eid = _hash(params)
+            eid = _hash(_identity(params))
             if eid in seen:
                 continue
             seen.add(eid)
             gkey = {k: v for k, v in params.items() if k not in PER_EPISODE}
-            kind = _space_kind(params, cache)
+            kind = _space_kind(params, cache, where)
             if kind != "planar":  # one batch holds spaces of one kind (planar: as before)
                 gkey["space kind"] = kind
             gk = json.dumps(gkey, sort_keys=True)

@@ -59,6 +59,10 @@ def _defaults() -> tuple[Param, ...]:
         P("tube.heading_deg", "float", 0.0, "[deg] direction of the first leg (0: +x)",
           per_episode=True),
         P("tube.capped", "bool", False, "close the far end (a dead end)", per_episode=True),
+        P("tube.random_seed", "int", None,
+          "a random tube (hintik.random_tubes.random_episode) drawn for the robot from this "
+          "seed, and its start pose unless theta0_deg is given; replaces the other tube.*",
+          "nonneg", per_episode=True),
         P("tube.moves", "moves", None,
           "turtle moves [[turn_deg, length_m], ...] replacing straight/bend_deg/length",
           per_episode=True),
