@@ -648,6 +648,42 @@ class Arm:
         theta, chain = self._prep(theta)
         return chain.forward_kinematics_tensor(theta).transpose(0, 1)
 
+    def joint_axes(self, transforms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each movable joint's unit axis and a point on it, in base coordinates.
+
+        Args:
+            transforms: ``(B, F, 4, 4)`` from :meth:`transforms`.
+
+        Returns:
+            ``(axes (B, n, 3), origins (B, n, 3))``: joint j turns (or slides) about
+            ``axes[:, j]`` through ``origins[:, j]``, its child frame's origin.
+        """
+        T = transforms[:, self.joint_frames]  # (B, n, 4, 4)
+        local = torch.as_tensor(self._axes, dtype=T.dtype, device=T.device)  # (n, 3)
+        return (T[..., :3, :3] @ local[None, :, :, None])[..., 0], T[..., :3, 3]
+
+    def point_jacobian(self, transforms: torch.Tensor, point: torch.Tensor,
+                       segment: torch.Tensor) -> torch.Tensor:
+        """``(B, 3, n)`` positional Jacobian of a point fixed to the arm.
+
+        Column j is ``a_j x (point - o_j)`` for a revolute joint and ``a_j`` for a
+        prismatic one (:meth:`joint_axes`), where joint j moves the point's segment (the
+        segment from frame ``segment`` to the next, fixed in frame ``segment``: joints
+        whose frame index is at most ``segment``), 0 otherwise. The end link's origin
+        (``segment = F - 1``) gives :meth:`jacobian`.
+
+        Args:
+            transforms: ``(B, F, 4, 4)``; point: ``(B, 3)`` [m]; segment: ``(B,)`` long.
+        """
+        axes, origins = self.joint_axes(transforms)
+        rev = torch.linalg.cross(axes, point[:, None, :] - origins, dim=-1)
+        prismatic = torch.tensor([t == "prismatic" for t in self.joint_types],
+                                 device=axes.device)
+        cols = torch.where(prismatic[None, :, None], axes, rev)
+        frames = torch.tensor(self.joint_frames, device=axes.device)
+        moves = frames[None, :] <= segment[:, None]
+        return cols.masked_fill(~moves[..., None], 0.0).transpose(1, 2)
+
     def kinematics(self, theta: torch.Tensor) -> Kinematics:
         """Frame positions, end-effector Jacobian and orientation from one FK pass.
 

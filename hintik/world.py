@@ -29,9 +29,10 @@ from typing import Any, ClassVar
 
 import torch
 
-from hintik.errors import SpaceError
+from hintik.errors import ConfigError, SpaceError
 from hintik.geometry import cast_rays
 from hintik.metrics import clearance
+from hintik.nearest import CriticalPoint, critical_point, pipe_critical_point
 from hintik.spaces.pipe_geometry import cast_rays_pipe, pipe_clearance
 
 __all__ = ["World", "WallWorld", "PipeWorld", "world_of"]
@@ -79,6 +80,12 @@ class World:
         a link touches or crosses it."""
         raise NotImplementedError
 
+    def critical_point(self, points: torch.Tensor) -> CriticalPoint:
+        """The point of the links of ``points`` ``(B, F, 3)`` nearest the solid, and its
+        nearest solid point (for the map-aware ``distance`` controller, which cheats)."""
+        raise ConfigError(f"the map-aware 'distance' controller has no {self.kind} "
+                          "spaces yet")
+
 
 @dataclass(frozen=True)
 class WallWorld(World):
@@ -104,6 +111,9 @@ class WallWorld(World):
 
     def clearance(self, points: torch.Tensor) -> torch.Tensor:
         return clearance(points, self.walls, self.mask, planar=self.planar)
+
+    def critical_point(self, points: torch.Tensor) -> CriticalPoint:
+        return critical_point(points, self.walls, self.mask)
 
 
 @dataclass(frozen=True)
@@ -131,6 +141,10 @@ class PipeWorld(World):
     def clearance(self, points: torch.Tensor) -> torch.Tensor:
         return pipe_clearance(points, self.centerline, self.mask, self.radius,
                               samples=self.samples)
+
+    def critical_point(self, points: torch.Tensor) -> CriticalPoint:
+        return pipe_critical_point(points, self.centerline, self.mask, self.radius,
+                                   self.samples)
 
 
 def _kind(space: Any) -> str:

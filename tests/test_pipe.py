@@ -117,13 +117,20 @@ def test_bundled_pipes_load_by_name_and_are_listed(capsys) -> None:
     assert all(n in out for n in names)
 
 
-def test_run_bench_and_sweeps_refuse_a_pipe_in_one_line(capsys, tmp_path: Path) -> None:
-    for cmd in ("run", "bench"):
+def test_run_bench_and_sweeps_take_a_pipe(capsys, tmp_path: Path) -> None:
+    """A pipe is a space like any other: ``run`` and ``bench`` simulate it (a planar arm in
+    a pipe in its plane here), and without a start pose for the robot they say so in
+    one line."""
+    mouth = [1.012069469601, 0.484183142358, 0.0]
+    pipe([mouth, [2.0, 0.484, 0.0], [3.5, 1.0, 0.0]], 1.0, name="flat").save(
+        tmp_path / "flat.json")
+    f = str(tmp_path / "flat.json")
+    for cmd, steps in (("run", "--max-steps"), ("bench", "--steps")):
+        assert main([cmd, "planar3", f, "--theta0=165,-153,-11", steps, "40"]) == 0
         assert main([cmd, "planar3", "pipe_bend30"]) == 2
         err = capsys.readouterr().err.strip()
-        assert "pipe_bend30: a round pipe" in err and len(err.splitlines()) == 1
-    with pytest.raises(SpaceError, match="'pipe_up45': a round pipe"):
-        _Cache(tmp_path).space_file("pipe_up45")
+        assert "--theta0 is needed: space 'pipe_bend30'" in err and len(err.splitlines()) == 1
+    assert _Cache(tmp_path).space_file("pipe_up45").kind == "pipe"
 
 
 # ---------------------------------------------------------------- ray casting

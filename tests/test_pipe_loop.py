@@ -17,12 +17,13 @@ import torch
 import hintik
 from hintik.errors import ConfigError, SpaceError
 from hintik.loop import RunConfig, simulate
+from hintik.nearest import pipe_critical_point
 from hintik.planner import PlannerConfig, new_path, plan_segment, turn_axes
 from hintik.scenarios import START_POSES
 from hintik.sensor import SPATIAL_ELEVATION, ExploringSensor, SensorConfig
 from hintik.space import Space, tube
 from hintik.spaces.pipe import pipe
-from hintik.spaces.pipe_geometry import pipe_free
+from hintik.spaces.pipe_geometry import pipe_free, pipe_point_clearance
 from hintik.world import PipeWorld, world_of
 
 MOUTH = np.array([1.012069469601, 0.484183142358, 0.0])  # the suite tubes' mouth
@@ -207,3 +208,54 @@ def test_the_turn_axes_are_the_planes_of_eq_2_between_3d_segments() -> None:
                    + k * (k @ u) * (1 - math.cos(phi)))
             np.testing.assert_allclose(rot, v, atol=1e-12)
             assert abs(k @ u) < 1e-12 and abs(k @ v) < 1e-12
+
+
+@pytest.mark.parametrize("robot", ["spatial7", "planar4"])
+def test_the_point_jacobian_of_a_point_on_a_link_equals_autograd(robot: str) -> None:
+    arm = hintik.Arm(robot)
+    rng = np.random.default_rng(4)
+    th = torch.tensor(rng.uniform(-1.5, 1.5, size=(3, arm.dof)))
+    F = arm.n_frames
+    seg = torch.tensor([1, F // 2, F - 2])
+    u = torch.tensor([0.3, 0.7, 0.5], dtype=torch.float64)
+
+    def point(t: torch.Tensor) -> torch.Tensor:
+        p = arm.fk(t)
+        ar = torch.arange(3)
+        return (p[ar, seg] + u[:, None] * (p[ar, seg + 1] - p[ar, seg])).sum(0)
+
+    ref = torch.autograd.functional.jacobian(point, th).permute(1, 0, 2)  # (B, 3, n)
+    T = arm.transforms(th)
+    ar = torch.arange(3)
+    pts = T[:, :, :3, 3]
+    x = pts[ar, seg] + u[:, None] * (pts[ar, seg + 1] - pts[ar, seg])
+    np.testing.assert_allclose(arm.point_jacobian(T, x, seg).numpy(), ref.numpy(), atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_critical_point_in_a_straight_pipe_is_the_nearest_solid_point(seed: int) -> None:
+    """In a straight pipe the distance of each sample to the solid is known exactly (the
+    point clearance is exact there, on both sides of the bulkhead): the critical point
+    is the sample of least clearance, its wall point lies on the solid's boundary at that
+    distance, and its normal points from the wall into free space."""
+    rng = np.random.default_rng(seed)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    r = 0.12
+    c = torch.tensor(np.stack([np.zeros(3), 2.0 * axis]))[None].expand(6, -1, -1)
+    # six random 4-frame chains near the mouth, on both sides of the bulkhead
+    base = axis * rng.uniform(-0.3, 0.6, size=(6, 1))
+    pts = base[:, None, :] + np.cumsum(rng.normal(size=(6, 4, 3)) * 0.03, axis=1)
+    pts = torch.tensor(pts)
+    radius = torch.full((6,), r, dtype=torch.float64)
+    cp = pipe_critical_point(pts, c, None, radius, samples=9)
+    s = torch.linspace(0, 1, 9, dtype=torch.float64)
+    x = (pts[:, :-1, None] + s[:, None] * (pts[:, 1:, None] - pts[:, :-1, None])).reshape(6, -1, 3)
+    ref = pipe_point_clearance(x, c, None, r).abs()
+    np.testing.assert_allclose(cp.distance.numpy(), ref.amin(-1).numpy(), atol=1e-12)
+    np.testing.assert_allclose(torch.linalg.vector_norm(cp.point - cp.wall_point, dim=-1),
+                               cp.distance, atol=1e-12)
+    free = pipe_free(torch.stack([cp.wall_point + 1e-6 * cp.normal,
+                                  cp.wall_point - 1e-6 * cp.normal], 1), c, None, r)
+    inside = pipe_free(cp.point[:, None], c, None, r)[:, 0]
+    assert bool((free[inside, 0] & ~free[inside, 1]).all())

@@ -11,13 +11,12 @@ import torch
 from hintik.arm import Arm
 from hintik.cli.common import option_help, suggested_theta0, theta0, with_flags
 from hintik.controllers import CONTROLLERS
-from hintik.errors import ConfigError, SpaceError, shown
+from hintik.errors import ConfigError
 from hintik.hints import HINTS
 from hintik.loop import RunConfig
 from hintik.machine import check_device
 from hintik.planner import PLANNERS, PlannerConfig
 from hintik.space import Space
-from hintik.spaces.pipe import Pipe
 from hintik.timing import DTYPES, BenchResult, bench
 
 __all__ = ["add_parser"]
@@ -48,9 +47,6 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     check_device(a.device, types=("cpu", "cuda"))
     arm = Arm(a.robot)
     space = Space.load(a.space)
-    if isinstance(space, Pipe):
-        raise SpaceError(f"{shown(a.space)}: a round pipe; `hintik bench` simulates "
-                         "planar spaces only so far")
     text = a.theta0 if a.theta0 is not None else suggested_theta0(arm, space)
     th = np.radians(theta0(text, arm.dof))
     cfg = with_flags(lambda: RunConfig(

@@ -57,6 +57,7 @@ from hintik.controllers.base import (
 from hintik.errors import ConfigError
 from hintik.geometry import closest_points
 from hintik.linalg import damped_pinv
+from hintik.nearest import CriticalPoint, critical_point
 from hintik.world import WallWorld, World
 
 if TYPE_CHECKING:
@@ -66,56 +67,6 @@ __all__ = ["Distance", "CriticalPoint", "closest_points", "critical_point", "poi
 
 _EPS = 1e-12
 _MODES = ("normal", "full")
-
-
-class CriticalPoint:
-    """The point of the arm closest to any wall, per episode.
-
-    Attributes:
-        distance: ``(B,)`` [m] link-wall distance (inf where there is no wall).
-        segment: ``(B,)`` index s of the link segment ``points[s] -> points[s+1]`` it lies on.
-        u: ``(B,)`` its parameter in [0, 1] along that segment.
-        point: ``(B, 3)`` [m] the critical point on the arm.
-        wall_point: ``(B, 3)`` [m] the nearest point of the nearest wall.
-        normal: ``(B, 3)`` unit vector from the wall point to the arm point (0 where d = 0).
-    """
-
-    __slots__ = ("distance", "segment", "u", "point", "wall_point", "normal")
-
-    def __init__(self, distance, segment, u, point, wall_point, normal) -> None:
-        self.distance = distance
-        self.segment = segment
-        self.u = u
-        self.point = point
-        self.wall_point = wall_point
-        self.normal = normal
-
-
-def critical_point(
-    points: torch.Tensor, walls: torch.Tensor, wall_mask: torch.Tensor | None
-) -> CriticalPoint:
-    """The critical point of every episode: links ``(B, F-1)`` x walls ``(B, W)``.
-
-    Args:
-        points: ``(B, F, 3)`` [m] frame origins (consecutive points are link segments).
-        walls: ``(B, W, 2, 3)`` [m] wall segments; wall_mask: ``(B, W)`` bool or None.
-    """
-    B, F, _ = points.shape
-    W = walls.shape[1]
-    d, u, pc, qc = closest_points(
-        points[:, :-1, None], points[:, 1:, None], walls[:, None, :, 0], walls[:, None, :, 1]
-    )  # (B, F-1, W), (B, F-1, W, 3)
-    if wall_mask is not None:
-        d = torch.where(wall_mask[:, None, :], d, torch.full_like(d, math.inf))
-    k = d.flatten(1).argmin(-1)  # (B,)
-    ar = torch.arange(B, device=points.device)
-    seg, w = k // W, k % W
-    dist = d[ar, seg, w]
-    p, q = pc[ar, seg, w], qc[ar, seg, w]
-    diff = p - q
-    norm = torch.linalg.vector_norm(diff, dim=-1, keepdim=True)
-    normal = torch.where(norm > _EPS, diff / norm.clamp_min(_EPS), torch.zeros_like(diff))
-    return CriticalPoint(dist, seg, u[ar, seg, w], p, q, normal)
 
 
 def point_jacobian(
@@ -168,7 +119,11 @@ class Distance(Controller):
 
     name = "distance"
     needs_walls = True
-    per_episode = ("theta0", "walls", "wall_mask")
+    per_episode = ("theta0",)
+
+    def keep(self, index: torch.Tensor) -> None:
+        super().keep(index)
+        self.world = self.world.rows(index)
 
     def __init__(
         self,
@@ -207,6 +162,7 @@ class Distance(Controller):
         if mode not in _MODES:
             raise ConfigError(f"controller 'distance': mode must be one of {_MODES}, got {mode!r}")
         self.mode = mode
+        self.spatial_arm: Arm | None = None
         self.joint_frames_opt = None if joint_frames is None else [int(f) for f in joint_frames]
         self.axis_sign_opt = None if axis_sign is None else [float(s) for s in axis_sign]
 
@@ -218,12 +174,10 @@ class Distance(Controller):
         return ctrl
 
     def use_arm(self, arm: Arm) -> None:
-        """Take the joint frames and z-axis signs from ``arm`` (planar arms only)."""
-        if not arm.is_planar:
-            raise ConfigError(
-                f"controller 'distance' is planar-only (z-axis Jacobian columns); "
-                f"{arm.name} is spatial"
-            )
+        """Take the joint layout from ``arm``: its joint frames and z-axis signs (a planar
+        arm), or the arm itself (a spatial arm: the critical point's Jacobian from its
+        joint axes, :meth:`hintik.Arm.point_jacobian`)."""
+        self.spatial_arm = None if arm.is_planar else arm
         self.joint_frames_opt = list(arm.joint_frames)
         self.axis_sign_opt = [float(s) for s in arm.axis_z_sign]
 
@@ -231,18 +185,14 @@ class Distance(Controller):
         self, *, batch: int, n: int, m: int, theta0: torch.Tensor, seed: int, walls: Any = None
     ) -> None:
         super().reset(batch=batch, n=n, m=m, theta0=theta0, seed=seed, walls=walls)
-        if m != 2:
+        if m != 2 and self.spatial_arm is None:
             raise ConfigError(
-                f"controller 'distance' is planar-only (z-axis Jacobian columns), got m = {m}"
+                f"controller 'distance': a spatial task (m = {m}) needs the arm: build it "
+                "with Distance.for_arm(arm)"
             )
         if walls is None:
             raise ConfigError("controller 'distance' needs the walls (it is the map-aware one)")
-        if isinstance(walls, WallWorld):
-            walls = (walls.walls, walls.mask)
-        elif isinstance(walls, World):
-            raise ConfigError(f"controller 'distance' needs wall segments; it has no "
-                              f"{walls.kind} spaces yet")
-        self.walls, self.wall_mask = walls
+        self.world = walls if isinstance(walls, World) else WallWorld(*walls)
         frames = self.joint_frames_opt or list(range(1, n + 1))
         signs = self.axis_sign_opt or [1.0] * n
         if len(frames) != n or len(signs) != n:
@@ -256,7 +206,11 @@ class Distance(Controller):
         self._checked = False
 
     def _check_layout(self, inp: StepInput) -> None:
-        """The joint layout must reproduce the loop's end-effector Jacobian."""
+        """The joint layout must reproduce the loop's end-effector Jacobian (a planar
+        arm's; a spatial arm's columns come from the arm itself)."""
+        if self.spatial_arm is not None:
+            self._checked = True
+            return
         F = inp.points.shape[1]
         if int(self.joint_frames.max()) >= F:
             raise ConfigError(
@@ -281,9 +235,14 @@ class Distance(Controller):
         Jp = damped_pinv(J)
         task = (Jp @ inp.dp[..., None])[..., 0]  # eq. (8)
         N = torch.eye(J.shape[-1], dtype=J.dtype, device=J.device) - Jp @ J
-        cp = critical_point(inp.points, self.walls, self.wall_mask)
+        cp = self.world.critical_point(inp.points)
         d = cp.distance
-        Jc = point_jacobian(inp.points, cp.point, cp.segment, self.joint_frames, self.axis_sign)
+        arm = self.spatial_arm
+        if arm is None:
+            Jc = point_jacobian(inp.points, cp.point, cp.segment, self.joint_frames,
+                                self.axis_sign)
+        else:
+            Jc = arm.point_jacobian(arm.transforms(inp.theta), cp.point, cp.segment)
         Jc = Jc[:, :m]
         nrm = cp.normal[:, :m]
         Jn = nrm[:, None, :] @ Jc  # (B, 1, n) the critical point's normal velocity
