@@ -648,7 +648,7 @@ class Arm:
         theta, chain = self._prep(theta)
         return chain.forward_kinematics_tensor(theta).transpose(0, 1)
 
-    def joint_axes(self, transforms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def axes_in_base(self, transforms: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Each movable joint's unit axis and a point on it, in base coordinates.
 
         Args:
@@ -667,7 +667,7 @@ class Arm:
         """``(B, 3, n)`` positional Jacobian of a point fixed to the arm.
 
         Column j is ``a_j x (point - o_j)`` for a revolute joint and ``a_j`` for a
-        prismatic one (:meth:`joint_axes`), where joint j moves the point's segment (the
+        prismatic one (:meth:`axes_in_base`), where joint j moves the point's segment (the
         segment from frame ``segment`` to the next, fixed in frame ``segment``: joints
         whose frame index is at most ``segment``), 0 otherwise. The end link's origin
         (``segment = F - 1``) gives :meth:`jacobian`.
@@ -675,7 +675,7 @@ class Arm:
         Args:
             transforms: ``(B, F, 4, 4)``; point: ``(B, 3)`` [m]; segment: ``(B,)`` long.
         """
-        axes, origins = self.joint_axes(transforms)
+        axes, origins = self.axes_in_base(transforms)
         rev = torch.linalg.cross(axes, point[:, None, :] - origins, dim=-1)
         prismatic = torch.tensor([t == "prismatic" for t in self.joint_types],
                                  device=axes.device)
