@@ -283,10 +283,12 @@ def test_registered_map_aware_and_validated() -> None:
         make_controller("distance", d0=-1)
     with pytest.raises(ConfigError):
         make_controller("distance", mode="sideways")
-    with pytest.raises(ConfigError, match="planar"):
+    # a spatial task needs the arm (its joint axes give the critical point's Jacobian)
+    with pytest.raises(ConfigError, match="needs the arm: build it with Distance.for_arm"):
         Distance().reset(batch=1, n=7, m=3, theta0=torch.zeros(1, 7), seed=0, walls=None)
-    with pytest.raises(ConfigError, match="planar"):
-        Distance.for_arm(Arm("spatial7"))
+    with pytest.raises(ConfigError, match="needs the walls"):
+        Distance.for_arm(Arm("spatial7")).reset(batch=1, n=7, m=3, theta0=torch.zeros(1, 7),
+                                                seed=0, walls=None)
 
 
 def test_in_the_loop_no_collision_and_tracking_kept() -> None:

@@ -33,11 +33,16 @@ It is the upper bound a map-free method is compared with, not a method of the pa
 the paper names its weaknesses (section 6: the cost of distance computation, links
 "bouncing" between walls with a poor choice of the critical point velocity).
 
-Planar only: J_c's columns are z_j x (p_c - p_j) with z_j = +-z (the arm's joint axes
-for a planar arm). Joint j sits at frame ``joint_frames[j]`` of ``StepInput.points``;
-the default (frames 1..n, every axis +z) is the layout of the bundled planar robots and
-is checked against the loop's Jacobian at the first step. For another URDF build it
-with :meth:`Distance.for_arm` (or call :meth:`use_arm`).
+The critical point comes from the simulator's :class:`~hintik.world.World`
+(``World.critical_point``): exact against planar walls, among 33 samples per link in a
+round pipe (the nearer of the pipe wall radially out from the nearest centerline
+point, and the bulkhead's face). For a planar arm J_c's columns are
+``z_j x (p_c - p_j)`` with z_j = +-z: joint j sits at frame ``joint_frames[j]`` of
+``StepInput.points``; the default (frames 1..n, every axis +z) is the layout of the
+bundled planar robots and is checked against the loop's Jacobian at the first step.
+For a spatial arm (``m = 3``) the columns are :meth:`hintik.Arm.point_jacobian`'s,
+from the arm's joint axes. Build it with :meth:`Distance.for_arm` (or call
+:meth:`use_arm`; the loop does).
 """
 
 from __future__ import annotations
