@@ -39,6 +39,10 @@ class RunConfig:
             ``False`` runs a controller as it is, ended only by reach, divergence,
             collision or the step limit: how the paper's variants are measured.
         seed: seed of the controller's initial weights and the sensor noise.
+        eval_block: the simulator certifies the motions against the walls every
+            ``eval_block`` control steps, all of them at once (the robot side never sees
+            the walls, so nothing it does depends on when): an episode is cut exactly at
+            its first contact, as with 1, the step-by-step check.
     """
 
     controller: str = "hint-nn"
@@ -58,8 +62,11 @@ class RunConfig:
     guard: bool = True
     seed: int = 0
     scan_memory: bool = False
+    eval_block: int = 1
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.eval_block, int) and self.eval_block >= 1):
+            raise ConfigError(f"eval_block must be an integer >= 1, got {self.eval_block!r}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not (
             0 <= self.seed < 2**63
         ):

@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -86,25 +86,92 @@ class Simulator:
     radius: torch.Tensor
 
 
-def evaluate_stage(sim: Simulator, world: WorldState, theta: torch.Tensor, cmd: Command
-                   ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Certify the accepted motions from ``theta`` to ``cmd.theta`` against the space.
+@dataclass
+class Motion:
+    """A control step's motions awaiting the certified check, and the robot's bookkeeping
+    after the step (what an episode found to have touched a wall is set back to).
 
-    Returns the clearance to record (0 where a link touched the solid during the
-    motion) and ``(B,)`` bool, the motions that touched it."""
-    ok = cmd.accepted
-    c_b = world.world.clearance(cmd.points)
-    swept = swept_clearance(sim.arm.fk, theta, cmd.theta, world.clearance, c_b, sim.radius,
-                            world.world)
-    hit = ok & (swept.lower <= 0)  # certified: a link touched a wall during the motion
-    clr = torch.where(ok, swept.sampled, world.clearance).masked_fill(hit, 0.0)
-    world.clearance = c_b if bool(ok.all()) else torch.where(ok, c_b, world.clearance)
-    return clr, hit
+    Attributes:
+        index: the step's record index.
+        theta: ``(B, n)`` [rad] the configuration before the step; cmd: the command.
+        length, count: ``(B,)`` long, steps taken and segments planned after the step;
+        travelled: ``(B,)`` [m] path length tracked after it.
+    """
+
+    index: int
+    theta: torch.Tensor
+    cmd: Command
+    length: torch.Tensor
+    count: torch.Tensor
+    travelled: torch.Tensor
 
 
-def _step(sim: Simulator, ik: OnlineIK, world: WorldState, rec: Recorder) -> None:
-    """One control step of every running episode: scans, the robot's cycle, the
-    evaluation, the record."""
+def evaluate_stage(sim: Simulator, world: WorldState, motions: list[Motion]
+                   ) -> tuple[list[torch.Tensor], torch.Tensor]:
+    """Certify the accepted motions of K steps against the space, as one batched check.
+
+    The clearance of every step's configuration comes from one call over the K x B rows,
+    and the check between steps (:func:`~hintik.metrics.swept_clearance`) from another;
+    step k's motion starts where the last accepted one before it ended. The robot side
+    never sees the walls, so checking K steps at once changes nothing but the cost.
+
+    Returns:
+        The K clearances ``(B,)`` to record (0 where a link touched the solid during the
+        step's motion), and ``(K, B)`` bool, the motions that touched it.
+    """
+    K, B = len(motions), world.rows.numel()
+    ok = torch.stack([m.cmd.accepted for m in motions])  # (K, B)
+    pts = torch.cat([m.cmd.points for m in motions])
+    rep = world.world.repeat(K)
+    c_b = rep.clearance(pts).reshape(K, B)
+    cur, before = world.clearance, []
+    for k in range(K):  # the clearance where each step's motion starts
+        before.append(cur)
+        cur = torch.where(ok[k], c_b[k], cur)
+    c_a = torch.stack(before)
+    swept = swept_clearance(sim.arm.fk, torch.cat([m.theta for m in motions]),
+                            torch.cat([m.cmd.theta for m in motions]), c_a.reshape(-1),
+                            c_b.reshape(-1), sim.radius, rep)
+    hit = ok & (swept.lower.reshape(K, B) <= 0)  # certified: a link touched a wall
+    clr = torch.where(ok, swept.sampled.reshape(K, B), c_a).masked_fill(hit, 0.0)
+    world.clearance = cur
+    return list(clr.unbind(0)), hit
+
+
+def _settle(sim: Simulator, ik: OnlineIK, world: WorldState, rec: Recorder,
+            motions: list[Motion]) -> None:
+    """Evaluate the pending steps; an episode that touched a wall ends ``collided`` at its
+    first contact, its bookkeeping set back to that step (its later steps, run before
+    the check, are not part of it)."""
+    if not motions:
+        return
+    clr, hit = evaluate_stage(sim, world, motions)
+    for m, c in zip(motions, clr, strict=True):
+        rec.amend(m.index, clearance=c)
+    touched = hit.any(0)
+    if bool(touched.any()):
+        rows = torch.nonzero(touched).squeeze(1)
+        k = hit[:, rows].int().argmax(0)  # each episode's first contact
+        robot = ik.state
+
+        def at(name: str) -> torch.Tensor:
+            return torch.stack([getattr(m, name) for m in motions])[k, rows]
+
+        ik.end(touched, COLLIDED)
+        robot.reason = robot.reason.index_put((rows,), torch.zeros_like(rows))
+        robot.length = robot.length.index_put((rows,), at("length"))
+        robot.path = replace(robot.path,
+                             count=robot.path.count.index_put((rows,), at("count")),
+                             travelled=robot.path.travelled.index_put((rows,),
+                                                                      at("travelled")))
+        index = torch.tensor([m.index for m in motions], device=rows.device)
+        world.ended = world.ended.index_put((rows,), index[k])
+    motions.clear()
+
+
+def _step(ik: OnlineIK, world: WorldState, rec: Recorder, motions: list[Motion]) -> None:
+    """One control step of every running episode: scans, the robot's cycle, the record;
+    its motions join those awaiting the evaluation."""
     robot = ik.state
     wanted = ik.scan_wanted()
     if bool(wanted.any()):
@@ -115,11 +182,11 @@ def _step(sim: Simulator, ik: OnlineIK, world: WorldState, rec: Recorder) -> Non
     theta = robot.theta
     cmd = ik.step(scan)
     rec.robot_step_s.append(ik.last_step_s)
-    clr, hit = evaluate_stage(sim, world, theta, cmd)
-    ik.end(hit, COLLIDED)
     rec.record(world.rows, theta=robot.theta, joints=robot.kin.points, target=cmd.target,
-               hint=cmd.hint, iters=cmd.iters, tracking=cmd.tracking, clearance=clr,
-               psi=robot.psi_ratio)
+               hint=cmd.hint, iters=cmd.iters, tracking=cmd.tracking,
+               clearance=world.clearance, psi=robot.psi_ratio)  # amended by _settle
+    motions.append(Motion(index=rec.steps - 1, theta=theta, cmd=cmd, length=robot.length,
+                          count=robot.path.count, travelled=robot.path.travelled))
 
 
 def _cut_finished(ik: OnlineIK, world: WorldState, outcomes: Outcomes) -> None:
@@ -137,7 +204,8 @@ def _cut_finished(ik: OnlineIK, world: WorldState, outcomes: Outcomes) -> None:
 
 def _run(sim: Simulator, ik: OnlineIK, world: WorldState,
          on_step: Callable[[int], None] | None) -> tuple[Recorder, Outcomes]:
-    """The rollout's steps until every episode has ended or ``max_steps``."""
+    """The rollout's steps until every episode has ended or ``max_steps``; the motions are
+    certified every ``eval_block`` steps (and before rows are cut or the rollout ends)."""
     cfg = ik.config
     robot = ik.state
     B = robot.theta.shape[0]
@@ -149,18 +217,22 @@ def _run(sim: Simulator, ik: OnlineIK, world: WorldState,
                iters=torch.zeros_like(robot.length),
                tracking=torch.zeros_like(robot.entering), clearance=world.clearance,
                psi=robot.psi_ratio)
+    motions: list[Motion] = []
     for t in range(cfg.max_steps):
         active = ik.state.active
         n_run = int(active.sum())
         if n_run == 0:
             break
-        if 4 * (active.numel() - n_run) >= active.numel():
+        if not motions and 4 * (active.numel() - n_run) >= active.numel():
             _cut_finished(ik, world, outcomes)  # a quarter of the rows have finished
-        _step(sim, ik, world, rec)
+        _step(ik, world, rec, motions)
         # the record index at which each episode ended (its later rows repeat this one)
         world.ended = torch.where((world.ended < 0) & ~ik.state.active, t + 1, world.ended)
+        if len(motions) >= cfg.eval_block:
+            _settle(sim, ik, world, rec, motions)
         if on_step is not None:
             on_step(t)
+    _settle(sim, ik, world, rec, motions)
     robot = ik.state
     robot.stop(robot.active, MAX_STEPS)
     outcomes.store(world.rows, status=robot.status, reason=robot.reason, length=robot.length,

@@ -182,18 +182,26 @@ class Recorder:
         for k in RECORDED:
             self._values[k].append(values[k])
 
+    def amend(self, index: int, **values: torch.Tensor) -> None:
+        """Replace recorded values of step ``index`` (the same rows)."""
+        for k, v in values.items():
+            self._values[k][index] = v
+
     def stack(self, batch: int, ended: np.ndarray) -> dict[str, np.ndarray]:
         """Every recorded key as ``(batch, T+1, ...)``; after the step an episode ended at
         (``ended``, ``(batch,)``), its slots repeat that step's row, whether or not its row
         was cut out."""
         T1 = len(self._rows)
-        where_b = torch.cat(self._rows).cpu().numpy()
-        where_t = np.repeat(np.arange(T1), [len(r) for r in self._rows])
+        # steps run after every episode ended (a collision found by a deferred check)
+        # are not part of any episode
+        T1 = min(T1, int(ended.max()) + 1) if len(ended) else T1
+        where_b = torch.cat(self._rows[:T1]).cpu().numpy()
+        where_t = np.repeat(np.arange(T1), [len(r) for r in self._rows[:T1]])
         src = np.minimum(np.arange(T1)[None, :], ended[:, None])
         ar = np.arange(batch)[:, None]
         out: dict[str, np.ndarray] = {}
         for key, parts in self._values.items():
-            vals = torch.cat(parts).detach().cpu().numpy()
+            vals = torch.cat(parts[:T1]).detach().cpu().numpy()
             full = np.empty((batch, T1) + vals.shape[1:], dtype=vals.dtype)
             full[where_b, where_t] = vals
             out[key] = full[ar, src]

@@ -30,7 +30,7 @@ from typing import Any, ClassVar
 import torch
 
 from hintik.errors import ConfigError, SpaceError
-from hintik.geometry import cast_rays
+from hintik.geometry import cast_rays, segment_distance, segment_distance2_2d
 from hintik.metrics import clearance
 from hintik.nearest import CriticalPoint, critical_point, pipe_critical_point
 from hintik.spaces.pipe_geometry import cast_rays_pipe, pipe_clearance
@@ -86,6 +86,16 @@ class World:
         raise ConfigError(f"the map-aware 'distance' controller has no {self.kind} "
                           "spaces yet")
 
+    def clearance_many(self, points: torch.Tensor) -> torch.Tensor:
+        """``(B, K)`` [m] :meth:`clearance` of K configurations per episode, ``points``
+        ``(B, K, F, 3)`` (the default: one call per configuration)."""
+        return torch.stack([self.clearance(points[:, k]) for k in range(points.shape[1])], 1)
+
+    def repeat(self, times: int) -> World:
+        """This world's B episodes ``times`` times over, as ``times * B`` rows (row
+        ``k * B + b`` is episode b), without copying them."""
+        return self if times == 1 else Repeated(self, times)
+
 
 @dataclass(frozen=True)
 class WallWorld(World):
@@ -114,6 +124,22 @@ class WallWorld(World):
 
     def critical_point(self, points: torch.Tensor) -> CriticalPoint:
         return critical_point(points, self.walls, self.mask)
+
+    def clearance_many(self, points: torch.Tensor) -> torch.Tensor:
+        # :func:`hintik.metrics.clearance`'s arithmetic, the walls broadcast over the K
+        # configurations: the links of one are F - 1 consecutive pairs of the K F points,
+        # the pair joining two configurations is dropped
+        B, K, F, _ = points.shape
+        flat = points.reshape(B, K * F, 3)
+        p0, p1 = flat[:, :-1, None, :], flat[:, 1:, None, :]
+        q0, q1 = self.walls[:, None, :, 0, :], self.walls[:, None, :, 1, :]
+        d = (segment_distance2_2d(p0, p1, q0, q1) if self.planar
+             else segment_distance(p0, p1, q0, q1))  # (B, K F - 1, W), squared if planar
+        if self.mask is not None:
+            d = d.masked_fill(~self.mask[:, None, :], math.inf)
+        d = torch.cat([d, d[:, :1]], dim=1).reshape(B, K, F, -1)[:, :, :-1]
+        m = d.flatten(2).amin(-1)
+        return torch.sqrt(m) if self.planar else m
 
 
 @dataclass(frozen=True)
@@ -172,3 +198,31 @@ def world_of(spaces: Sequence[Any], dtype: torch.dtype = torch.float64,
         raise SpaceError(f"one batch holds spaces of one kind; got {names}: simulate "
                          "them in separate calls")
     return type(spaces[0]).world_batch(spaces, dtype, device, planar_arm=planar_arm)
+
+
+@dataclass(frozen=True)
+class Repeated(World):
+    """A world's B episodes ``times`` times over (:meth:`World.repeat`): ``times * B`` rows,
+    row ``k * B + b`` episode b's, for checking K configurations per episode at once."""
+
+    base: World
+    times: int
+
+    @property
+    def kind(self) -> str:  # type: ignore[override]
+        return self.base.kind
+
+    @property
+    def batch(self) -> int:
+        return self.base.batch * self.times
+
+    def rows(self, index: torch.Tensor) -> World:
+        return self.base.rows(index % self.base.batch)
+
+    def cast(self, origin: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
+        raise NotImplementedError("a repeated world checks clearances only")
+
+    def clearance(self, points: torch.Tensor) -> torch.Tensor:
+        B = self.base.batch
+        many = points.reshape(self.times, B, *points.shape[1:]).transpose(0, 1)
+        return self.base.clearance_many(many).transpose(0, 1).reshape(-1)

@@ -5,11 +5,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import pytest
 import torch
 
+import hintik
 from hintik.arm import Kinematics
+from hintik.loop import RunConfig, simulate
 from hintik.online import Rows
+from hintik.scenarios import START_POSES, suite
+from hintik.space import Space
 
 
 class Counter:
@@ -54,3 +59,20 @@ def test_keep_refuses_state_it_cannot_cut():
     s = Bad(x=torch.zeros(3), note=[1, 2, 3])
     with pytest.raises(TypeError, match="Bad.note"):
         s.keep(torch.tensor([0]))
+
+
+@pytest.mark.parametrize("controller", ["nullspace", "pinv"])
+def test_the_deferred_check_cuts_each_episode_at_its_first_contact(controller: str) -> None:
+    """Certifying K steps at once (``eval_block``) gives the step-by-step check's episodes
+    exactly: the same statuses, steps, clearances and bookkeeping, on the planar3 suite
+    tubes, where these controllers collide in about half of them."""
+    arm = hintik.Arm("planar3")
+    spaces = [Space.load(s.space) for s in suite(("planar3",))]
+    th = np.stack([np.radians(START_POSES["planar3"])] * len(spaces))
+    runs = {K: simulate(arm, spaces, th, RunConfig(controller=controller, max_steps=1500,
+                                                   eval_block=K)) for K in (1, 7)}
+    a, b = runs[1], runs[7]
+    assert 3 <= a.status.count("collided") <= 9
+    assert a.status == b.status and a.reason == b.reason
+    for key in ("theta", "joints", "clearance", "length", "path_count", "ended", "travelled"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
