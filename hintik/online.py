@@ -426,7 +426,9 @@ def _psi_ratio(fx: Setup, robot: RobotState, prop: Proposal, win: Path) -> torch
     seg_dir = win.dirs.gather(1, pr.seg.reshape(B, n, -1)[..., -1:].expand(B, n, 3))
     v = jc[:, 1:] - jc[:, :-1]
     cosang = (v * seg_dir).sum(-1) / torch.linalg.vector_norm(v, dim=-1).clamp_min(1e-12)
-    return torch.where(ins_c, torch.arccos(cosang.clamp(-1, 1)) / robot.psi_max, math.nan)
+    # a link of no length (two joints at one point: a spatial wrist) has no cone
+    has_cone = ins_c & (fx.link_lengths > 1e-12)
+    return torch.where(has_cone, torch.arccos(cosang.clamp(-1, 1)) / robot.psi_max, math.nan)
 
 
 def _select_kin(mask: torch.Tensor, a: Kinematics, b: Kinematics) -> Kinematics:
@@ -447,13 +449,26 @@ def _components(
     ctrl = controller or make_controller(cfg.controller, **cfg.controller_options)
     hintgen = None
     if ctrl.uses_hint:
-        if not arm.is_planar:
-            raise ConfigError(
-                f"controller {ctrl.name!r} uses hints, which need a planar arm; "
-                f"{arm.name} is spatial"
-            )
-        hintgen = hint or make_hint(cfg.hint, **cfg.hint_options)
+        hintgen = hint or _hint_for(arm, cfg.hint, cfg.hint_options)
     return ctrl, hintgen
+
+
+#: the hint generators that work for any serial chain (they take the arm)
+SPATIAL_HINTS = ("path3d",)
+
+
+def _hint_for(arm: Arm, name: str, options: dict[str, Any]) -> HintGenerator:
+    """The hint generator ``name`` for ``arm``: for a spatial arm, ``path`` is its 3-D
+    form ``path3d``; the fuzzy hints are planar (Tables 1-3 are angles in the plane)."""
+    if name in SPATIAL_HINTS:
+        return make_hint(name, arm=arm, **options)
+    if arm.is_planar:
+        return make_hint(name, **options)
+    if name == "path":
+        return make_hint("path3d", arm=arm, **options)
+    raise ConfigError(f"hint generator {name!r} is planar (its rules are angles in the "
+                      f"plane) and {arm.name} is spatial: use the 'path' hint (its 3-D form "
+                      "for any serial chain)")
 
 
 
