@@ -568,6 +568,11 @@ class Arm:
         return [i + 1 for i, j in enumerate(self._joints) if j.type != "fixed"]
 
     @property
+    def joint_axes(self) -> np.ndarray:
+        """``(n, 3)`` unit axis of each movable joint in its own (child link) frame."""
+        return self._axes.copy()
+
+    @property
     def axis_z_sign(self) -> np.ndarray:
         """``(n,)`` sign of each joint axis along z (planar arms: +1 or -1)."""
         return np.where(self._axes[:, 2] < 0, -1.0, 1.0)
