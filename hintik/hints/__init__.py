@@ -2,6 +2,9 @@
 
 * ``path`` (the default, :mod:`hintik.hints.path`): follow-the-leader on the planned
   path.
+* ``path3d`` (:mod:`hintik.hints.spatial`): follow-the-leader for any serial chain in
+  3-D, by damped least squares on the frames' positions; built with the arm
+  (``make_hint("path3d", arm=arm)``).
 * ``fuzzy-paper`` / ``fuzzy-tuned`` (:mod:`hintik.hints.fuzzy`): the Sugeno models of
   section 4.1 (see :mod:`hintik.fuzzy`), with the paper's parameters or parameters
   fitted by gradient.
@@ -24,6 +27,7 @@ from hintik.hints.base import (
 )
 from hintik.hints.fuzzy import FuzzyHintGenerator, FuzzyPaper, FuzzyTuned, fuzzy_inputs, tuned_path
 from hintik.hints.path import PathHint, inside_from_arc, place_behind
+from hintik.hints.spatial import SpatialPathHint, frame_jacobians, frame_targets
 
 __all__ = [
     "HintContext",
@@ -36,6 +40,9 @@ __all__ = [
     "link_angles",
     "to_joint_hint",
     "PathHint",
+    "SpatialPathHint",
+    "frame_jacobians",
+    "frame_targets",
     "wrap",
     "FuzzyHintGenerator",
     "FuzzyPaper",
