@@ -19,6 +19,7 @@ import pytest
 import torch
 
 from hintik import Arm, Space
+from hintik.arm import resolve_robot
 from hintik.errors import ConfigError
 from hintik.hints import HINTS, HintContext, inside_from_arc, make_hint
 from hintik.hints.spatial import SpatialPathHint, frame_jacobians, frame_targets
@@ -250,16 +251,170 @@ def test_snake_frames_return_to_a_straight_path(arms: dict[str, Arm]) -> None:
     assert float((p.target - arm.fk(theta)[:, -1]).norm(dim=-1).max()) < 1e-4
 
 
-def test_snake_follows_bent_paths_from_its_start_pose(arms: dict[str, Arm]) -> None:
+def pipes_and_bends(robot: str) -> tuple[list[str], list[np.ndarray], torch.Tensor]:
+    """Every bundled pipe's centerline with its start pose for ``robot``, and the bent
+    centerlines of :func:`bent_centerlines` with pipe_bend30's (the same mouth and axis)."""
+    names, lines, poses = [], [], []
+    for name in bundled_spaces():
+        sp = Space.load(name)
+        if sp.is_pipe:
+            names.append(name)
+            lines.append(sp.centerline)
+            poses.append(start_pose(robot, name))
+    for name, c in bent_centerlines().items():
+        names.append(name)
+        lines.append(c)
+        poses.append(start_pose(robot))
+    return names, lines, torch.cat(poses)
+
+
+def _depths(lines: list[np.ndarray], deepest: float) -> torch.Tensor:
+    """``(B,)`` [m] ``deepest``, or 5 cm short of a shorter centerline's end."""
+    return torch.tensor([min(deepest, float(np.linalg.norm(np.diff(c, axis=0), axis=1).sum())
+                             - 0.05) for c in lines], dtype=T)
+
+
+#: the bundled pipes whose centerline turns by 90 deg at one vertex
+SHARP = ("pipe_bend90", "pipe_down90")
+
+
+def test_snake_follows_pipes_and_bent_paths_from_its_start_poses(arms: dict[str, Arm]) -> None:
+    """One batch: an episode per bundled pipe (its own centerline, start pose and segment
+    count) and per bent path, 0.6 m deep (0.45 m in the 0.5 m dead end). A 90 deg corner
+    asks a node to turn by up to 90 deg, beyond the snake's 75 deg: there the frames stay
+    within 1 cm (measured 8-10 mm), and the same snake with 100 deg limits lays them on it."""
     arm = arms["snake"]
-    lines = bent_centerlines()
-    path = polyline_paths(list(lines.values()))
-    B = path.batch
-    theta = start_pose("snake").expand(B, -1)
+    names, lines, theta = pipes_and_bends("snake")
+    path = polyline_paths(lines)
     # while p_d advances the hint, moving at most max_step a call, lags (measured: 2 cm
     # at most, as the body outside uncoils); it settles within 45 calls
-    theta, inside, p = follow(arm, SpatialPathHint(arm), theta, path,
-                              torch.full((B,), 0.6, dtype=T), settle=60)
+    theta, inside, p = follow(arm, SpatialPathHint(arm), theta, path, _depths(lines, 0.6),
+                              settle=60)
     assert bool(inside[:, -8:].all())  # well inside: the last 8 links (4 two-axis nodes)
+    d = dict(zip(names, path_distance(arm, theta, p, inside).tolist(), strict=True))
+    assert max(v for k, v in d.items() if k not in SHARP) < 1e-4, d
+    assert max(d[k] for k in SHARP) < 1e-2, d
+    ee = (p.target - arm.fk(theta)[:, -1]).norm(dim=-1)
+    assert max(v for k, v in zip(names, ee.tolist(), strict=True) if k not in SHARP) < 1e-4
+    limit = f"{math.radians(75.0)!r}"
+    wide = Arm(resolve_robot("snake").read_text().replace(limit, f"{math.radians(100.0)!r}"))
+    sharp = [names.index(k) for k in SHARP]
+    theta, inside, p = follow(wide, SpatialPathHint(wide), start_pose("snake").expand(2, -1),
+                              polyline_paths([lines[i] for i in sharp]),
+                              _depths(lines, 0.6)[sharp], settle=60)
+    assert float(path_distance(wide, theta, p, inside).max()) < 1e-4
+
+
+def test_spatial7_is_never_worse_than_where_it_starts(arms: dict[str, Arm]) -> None:
+    """spatial7's shoulder is fixed 0.34 m above its base and its last 0.18 m are rigid:
+    with p_d 0.28 m past the mouth its frames fit the pipes' axis exactly (elbow, wrist and
+    tool on it), anywhere else only as near as its links allow. Every call's fit is no
+    further from the targets than the configuration it starts from."""
+    arm = arms["spatial7"]
+    names, lines, theta = pipes_and_bends("spatial7")
+    path = polyline_paths(lines)
+    hint = SpatialPathHint(arm)
+    arc = project(path, arm.fk(theta)[:, -1:]).arc[:, 0]
+    inside = None
+    for k in range(int(0.31 / STEP) + 30):
+        p = at(path, torch.clamp(arc + k * STEP, max=0.28))
+        ctx = context(arm, theta, p, previous=inside)
+        inside = ctx.inside
+        new = hint(ctx)
+        assert bool((hint.objective(ctx, new) <= hint.objective(ctx, theta) + 1e-15).all())
+        theta = new
+    assert bool(inside[:, -3:].all())
     d = path_distance(arm, theta, p, inside)
-    assert float(d.max()) < 1e-4, dict(zip(lines, d.tolist(), strict=True))
+    straight = [i for i, c in enumerate(lines)
+                if np.linalg.norm(c[1] - c[0]) >= 0.35 and c[0][2] == MOUTH[2]]
+    assert len(straight) >= 10
+    assert float(d[straight].max()) < 1e-4, dict(zip(names, d.tolist(), strict=True))
+
+
+# ------------------------------------------------------------------ batch, limits, steps
+def _random_case(arm: Arm, seed: int, B: int) -> HintContext:
+    """B episodes: random seeded bent paths from the mouth, configurations near the start
+    pose, p_d somewhere on the first 0.4 m."""
+    rng = np.random.default_rng(seed)
+    lines = []
+    for _ in range(B):
+        moves = [("z", 0.0, float(rng.uniform(0.2, 0.4)))]
+        moves += [("x", float(rng.uniform(-180, 180)), 0.0),
+                  ("z", float(rng.uniform(10, 60)), float(rng.uniform(0.3, 1.0)))]
+        lines.append(turns_centerline(MOUTH, moves))
+    path = at(polyline_paths(lines), torch.as_tensor(rng.uniform(0.0, 0.4, B), dtype=T))
+    theta = start_pose(arm.name) + torch.as_tensor(rng.normal(0, 0.1, (B, arm.dof)), dtype=T)
+    lo, hi = arm.limits()
+    return context(arm, torch.clamp(theta, lo, hi), path)
+
+
+@pytest.mark.parametrize("robot", ["snake", "spatial7"])
+def test_a_batch_equals_its_episodes_one_by_one(arms: dict[str, Arm], robot: str) -> None:
+    arm = arms[robot]
+    ctx = _random_case(arm, 7, 6)
+    hint = SpatialPathHint(arm)
+    batch = hint(ctx)
+    for b in range(6):
+        one = context(arm, ctx.theta[b:b + 1], ctx.path.rows(torch.tensor([b])),
+                      inside=ctx.inside[b:b + 1])
+        assert float((hint(one) - batch[b:b + 1]).abs().max()) < 1e-12, b
+    assert bool((batch != ctx.theta).any())
+
+
+@pytest.mark.parametrize("robot", ["snake", "spatial7"])
+def test_limits_and_max_step_hold_from_any_start(arms: dict[str, Arm], robot: str) -> None:
+    """Started at, beyond and near the limits, with big and small max_step."""
+    arm = arms[robot]
+    ctx = _random_case(arm, 8, 8)
+    lo, hi = arm.limits()
+    theta = ctx.theta.clone()
+    theta[0] = hi
+    theta[1] = lo
+    theta[2] = hi + 0.05  # beyond the limits: the hint comes back within them
+    theta[3, ::2] = hi[::2] - 1e-3
+    ctx = context(arm, theta, ctx.path)
+    for max_step in (math.radians(0.5), math.radians(3.0), 0.5):
+        h = SpatialPathHint(arm, max_step=max_step)(ctx)
+        assert bool(((h >= lo) & (h <= hi)).all()), max_step
+        inside_limits = ((theta >= lo) & (theta <= hi)).all(1)
+        step = (h - theta).abs().amax(1)
+        assert float(step[inside_limits].max()) <= max_step + 1e-15, max_step
+        assert float(step[2]) <= 0.05 + max_step + 1e-15
+
+
+def test_weights_ramp_as_the_planar_hint_and_frames_outside_keep_their_angles(
+        arms: dict[str, Arm]) -> None:
+    """Links inside weigh 1; a link outside weighs smoothstep((arc + r) / r), r = approach *
+    a_j (the next link's a for a zero-length one); far out nothing pulls its joints."""
+    arm = arms["snake"]
+    path = at(polyline_paths([np.array([MOUTH, [2.5, 0.0, 0.6]])]), torch.tensor([0.3],
+                                                                                    dtype=T))
+    theta = torch.zeros(1, arm.dof, dtype=T)
+    ctx = context(arm, theta, path)
+    hint = SpatialPathHint(arm, approach=1.5)
+    w = hint.weights(ctx)[0].numpy()
+    tips = arm.fk(theta)[0, arm.joint_frames[1:] + [arm.n_frames - 1], 0].numpy() - 0.6
+    for j, arc in enumerate(tips):
+        if ctx.inside[0, j]:
+            assert w[j] == 1.0
+        else:
+            r = 1.5 * 0.1
+            x = min(max((arc + r) / r, 0.0), 1.0)
+            assert abs(w[j] - (3 * x * x - 2 * x ** 3)) < 1e-12, j
+    assert w[4] == 0.0 and 0.0 < w[5] < 1.0  # link 5's tip is 0.1 m before the mouth
+    # the straight snake already lies on this path: the hint does not move it
+    assert float((hint(ctx) - theta).abs().max()) < 1e-12
+
+
+def test_path3d_is_registered_and_refuses_bad_options(arms: dict[str, Arm]) -> None:
+    arm = arms["spatial7"]
+    assert HINTS["path3d"] is SpatialPathHint
+    assert isinstance(make_hint("path3d", arm=arm), SpatialPathHint)
+    with pytest.raises(ConfigError, match="path3d"):
+        make_hint("path3d")
+    for bad in ({"iterations": 0}, {"damping": 0.0}, {"max_step": -1.0}, {"hold": -1.0},
+                {"approach": math.nan}, {"iterations": 2.5}):
+        with pytest.raises(ConfigError, match="path3d hint"):
+            SpatialPathHint(arm, **bad)
+    with pytest.raises(ConfigError, match="hintik.Arm"):
+        SpatialPathHint("spatial7")  # type: ignore[arg-type]

@@ -17,7 +17,9 @@ holds, the polyline the evaluation checks):
    inside, and for a link outside the smoothstep of the planar hint, rising from 0
    when the link's tip is ``approach * a_j`` before the mouth to 1 at the mouth, so
    the hint has no jump when a tip crosses the mouth. Frames of links further out
-   have no target.
+   have no target. The end link's origin always has weight 1 on p_d itself, where
+   the controller puts it (before the mouth too: on the first segment's backward
+   extension).
 3. **Fit.** A few damped least-squares (Levenberg-Marquardt) iterations from the
    current theta minimise::
 
@@ -228,6 +230,29 @@ class SpatialPathHint(HintGenerator):
         w = x * x * torch.rsub(2 * x, 3.0)  # smoothstep 3x^2 - 2x^3: C1 in the tip's position
         return torch.where(ctx.inside, torch.ones_like(w), w)
 
+    def _setup(self, ctx: HintContext) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor,
+                                                 torch.Tensor]:
+        """The fit's data: link weights ``(B, n)``, square-rooted point weights
+        ``(B, G, 1)``, targets ``(B, G, 3)`` and the transforms at ``ctx.theta``."""
+        dev = ctx.theta.device
+        w_link = self.weights(ctx)  # (B, n)
+        padded = torch.cat([w_link, torch.zeros_like(w_link[:, :1])], dim=1)
+        w = padded[:, self._member_owner.to(dev)].amax(-1)  # (B, G)
+        w = torch.cat([w[:, :-1], torch.ones_like(w[:, -1:])], dim=1)  # the end link: p_d
+        sw = w.sqrt()[..., None]  # (B, G, 1)
+        T = self.arm.transforms(ctx.theta)
+        p = T[:, self._reps.to(dev), :3, 3]
+        q = frame_targets(ctx.segments(), ctx.target, ctx.path.travelled,
+                          torch.linalg.vector_norm(p[:, 1:] - p[:, :-1], dim=-1))
+        return w_link, sw, q, T
+
+    def objective(self, ctx: HintContext, theta: torch.Tensor) -> torch.Tensor:
+        """``(B,)`` [m^2] ``sum_k w_k |p_k(theta) - q_k|^2``: how far ``theta`` ``(B, n)``
+        puts the frames from their targets (the fit's cost without its hold term)."""
+        _, sw, q, _ = self._setup(ctx)
+        p = self.arm.transforms(theta)[:, self._reps.to(theta.device), :3, 3]
+        return (((p - q) * sw) ** 2).sum((-1, -2))
+
     def _residual(self, theta: torch.Tensor, theta0: torch.Tensor, q: torch.Tensor,
                   sw: torch.Tensor, hold: torch.Tensor, T: torch.Tensor | None = None
                   ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -252,19 +277,14 @@ class SpatialPathHint(HintGenerator):
         """
         theta0 = ctx.theta
         dev, dt = theta0.device, theta0.dtype
-        w_link = self.weights(ctx)  # (B, n)
-        padded = torch.cat([w_link, torch.zeros_like(w_link[:, :1])], dim=1)
-        sw = padded[:, self._member_owner.to(dev)].amax(-1).sqrt()[..., None]  # (B, G, 1)
-        T = self.arm.transforms(theta0)
-        p = T[:, self._reps.to(dev), :3, 3]
-        q = frame_targets(ctx.segments(), ctx.target, ctx.path.travelled,
-                          torch.linalg.vector_norm(p[:, 1:] - p[:, :-1], dim=-1))
+        w_link, sw, q, T = self._setup(ctx)
         hold = self.hold ** 2 * (1.0 - w_link)
         lo, hi = self._lo.to(device=dev, dtype=dt), self._hi.to(device=dev, dtype=dt)
         box_lo = (theta0 - self.max_step).clamp(lo, hi)
         box_hi = (theta0 + self.max_step).clamp(lo, hi)
-        theta = theta0
-        r, J, cost = self._residual(theta, theta0, q, sw, hold, T)
+        theta = torch.minimum(torch.maximum(theta0, box_lo), box_hi)  # within the limits
+        r, J, cost = self._residual(theta, theta0, q, sw, hold,
+                                    None if bool((theta != theta0).any()) else T)
         lam2 = torch.full_like(cost, self.damping ** 2)
         for _ in range(self.iterations):
             A = J.mT @ J
