@@ -6,8 +6,9 @@ start poses for planar3 and planar4, ours for planar5), its first leg runs along
 that start pose (``start_poses``, [deg]) for its robot.
 
 The round pipes (``pipe_*``, issue 13) have their mouths in front of spatial7
-(base at the origin, reach 1.32 m) at ``PIPE_MOUTH``, their first leg along +x;
-they suggest no start pose yet (spatial arms in pipes are the next issue's work).
+(base at the origin, reach 1.32 m) and the snake (mounted 0.4 m before it) at
+``PIPE_MOUTH``, their first leg along +x; their start poses for the spatial arms
+are computed by ``scripts/pipe_start_poses.py`` and kept when the pipes are rewritten.
 Run:
 
     python scripts/make_spaces.py
@@ -16,6 +17,7 @@ Run:
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,8 +25,8 @@ import torch
 
 from hintik.arm import Arm
 from hintik.scenarios import START_POSES
-from hintik.space import tube, turtle_centerline
-from hintik.spaces.pipe import pipe, pipe_from_turns
+from hintik.space import Space, tube, turtle_centerline
+from hintik.spaces.pipe import Pipe, pipe, pipe_from_turns
 
 OUT = Path(__file__).resolve().parent.parent / "hintik" / "data" / "spaces"
 
@@ -72,12 +74,24 @@ PIPES = {
 }
 
 
-def write_pipes() -> None:
-    """The round pipes, and the issue's example elbow as it is written there."""
-    for name, (moves, d) in PIPES.items():
-        pipe_from_turns(PIPE_MOUTH, moves, d, name=name).save(OUT / f"{name}.json")
-    elbow = pipe([[0.65, 0, 0], [1.0, 0, 0], [1.6, 0, 1.04]], 0.25, name="pipe_elbow")
-    elbow.save(OUT / "pipe_elbow.json")
+def pipe_start_poses() -> dict[str, dict[str, tuple[float, ...]]]:
+    """The start poses the bundled pipes' files suggest now, by pipe name
+    (``scripts/pipe_start_poses.py`` computes them; rewriting the pipes keeps them)."""
+    out = {}
+    for f in OUT.glob("pipe_*.json"):
+        sp = Space.load(f)
+        if isinstance(sp, Pipe) and sp.start_poses:
+            out[sp.name] = sp.start_poses
+    return out
+
+
+def write_pipes(poses: dict[str, dict[str, tuple[float, ...]]]) -> None:
+    """The round pipes, and the issue's example elbow as it is written there, each with
+    its start poses from ``poses`` (by name)."""
+    pipes = [pipe_from_turns(PIPE_MOUTH, moves, d, name=name) for name, (moves, d) in PIPES.items()]
+    pipes.append(pipe([[0.65, 0, 0], [1.0, 0, 0], [1.6, 0, 1.04]], 0.25, name="pipe_elbow"))
+    for sp in pipes:
+        replace(sp, start_poses=poses.get(sp.name, {})).save(OUT / f"{sp.name}.json")
 
 
 def mouth(robot: str) -> np.ndarray:
@@ -88,6 +102,7 @@ def mouth(robot: str) -> np.ndarray:
 
 def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
+    poses = pipe_start_poses()
     for f in OUT.glob("*.json"):
         f.unlink()
     for robot in ("planar3", "planar4", "planar5"):
@@ -111,7 +126,7 @@ def main() -> None:
             start_poses={robot: START_POSES[robot]},
         )
         sp.save(OUT / f"{name}.json")
-    write_pipes()
+    write_pipes(poses)
     print(json.dumps({"written": len(list(OUT.glob("*.json"))), "dir": str(OUT)}))
 
 

@@ -300,7 +300,7 @@ def test_every_suggested_start_pose_is_free_and_within_limits() -> None:
     for name in bundled_spaces():
         sp = Space.load(name)
         if sp.is_pipe:
-            continue  # round pipes suggest no start pose yet (spatial arms: the next issue)
+            continue  # round pipes: their spatial arms' poses are checked in test_snake.py
         assert isinstance(sp, Space) and sp.start_poses, name
         for robot, pose in sp.start_poses.items():
             arm = arms.setdefault(robot, Arm(robot))
