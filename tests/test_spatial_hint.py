@@ -153,9 +153,9 @@ def test_frame_jacobians_equal_autograd_and_central_differences(name: str) -> No
     arm = _jacobian_arm(name)
     gen = torch.Generator().manual_seed(3)
     theta = (torch.rand(4, arm.dof, generator=gen, dtype=T) - 0.5) * 2.0
-    hint = SpatialPathHint(arm)
+    prismatic = torch.tensor([t == "prismatic" for t in arm.joint_types])
     J = frame_jacobians(arm.transforms(theta), torch.tensor(arm.joint_axes),
-                        torch.tensor(arm.joint_frames), hint._prismatic)
+                        torch.tensor(arm.joint_frames), prismatic)
     ref = torch.autograd.functional.jacobian(lambda th: arm.fk(th).sum(0), theta)
     ref = ref.permute(2, 0, 1, 3)  # (F, 3, B, n) -> (B, F, 3, n): rows are independent
     assert J.shape == (4, arm.n_frames, 3, arm.dof)
@@ -167,9 +167,9 @@ def test_frame_jacobians_equal_autograd_and_central_differences(name: str) -> No
         fd = (arm.fk(theta + e) - arm.fk(theta - e)) / (2 * h)
         assert float((J[..., j] - fd).abs().max()) < 1e-8
     reps = torch.tensor([arm.n_frames - 1, 2])
-    assert torch.equal(frame_jacobians(arm.transforms(theta), torch.tensor(arm.joint_axes),
-                                       torch.tensor(arm.joint_frames), hint._prismatic,
-                                       reps), J[:, reps])
+    sub = frame_jacobians(arm.transforms(theta), torch.tensor(arm.joint_axes),
+                          torch.tensor(arm.joint_frames), prismatic, reps)
+    assert float((sub - J[:, reps]).abs().max()) < 1e-14
 
 
 # ------------------------------------------------------------------ targets

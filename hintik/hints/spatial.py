@@ -82,7 +82,8 @@ def frame_jacobians(transforms: torch.Tensor, axes: torch.Tensor, joint_frames: 
 
     Column j of frame k is ``z_j x (p_k - p_j)`` for a revolute joint j at or before k
     and ``z_j`` for a prismatic one (zero for joints after k), with ``z_j`` joint j's
-    axis and ``p_j`` its origin in base coordinates (its child frame's).
+    axis and ``p_j`` its origin in base coordinates (its child frame's). Computed as one
+    batched product: ``z_j x (p_k - p_j) = sum_a p_k,a (z_j x e_a) - z_j x p_j``.
 
     Args:
         transforms: ``(B, F, 4, 4)`` every frame's pose (:meth:`hintik.Arm.transforms`).
@@ -94,17 +95,23 @@ def frame_jacobians(transforms: torch.Tensor, axes: torch.Tensor, joint_frames: 
     Returns:
         ``(B, K, 3, n)`` [m/rad or m/m].
     """
-    F = transforms.shape[1]
+    B, F = transforms.shape[:2]
     frames = torch.arange(F, device=transforms.device) if frames is None else frames
     Tj = transforms[:, joint_frames]  # (B, n, 4, 4)
     z = (Tj[..., :3, :3] @ axes.to(transforms)[:, :, None])[..., 0]  # (B, n, 3)
-    pk = transforms[:, frames, :3, 3]  # (B, K, 3)
-    d = pk[:, :, None, :] - Tj[:, None, :, :3, 3]  # (B, K, n, 3)
-    col = torch.linalg.cross(z[:, None].expand_as(d), d, dim=-1)
+    zx, zy, zz = z.unbind(-1)
+    zero = torch.zeros_like(zx)
+    # rows a = x, y, z: z_j x e_a; last row: -(z_j x p_j); each (B, 3, n) over (i, j)
+    W = torch.stack([torch.stack([zero, zz, -zy], 1), torch.stack([-zz, zero, zx], 1),
+                     torch.stack([zy, -zx, zero], 1),
+                     -torch.linalg.cross(z, Tj[..., :3, 3], dim=-1).mT], dim=1)
+    n = z.shape[1]
+    pk = transforms[:, frames, :, 3]  # (B, K, 4): [p_k, 1]
+    J = torch.bmm(pk, W.reshape(B, 4, 3 * n)).reshape(B, -1, 3, n)
     if prismatic is not None:
-        col = torch.where(prismatic[:, None], z[:, None].expand_as(d), col)
+        J = torch.where(prismatic, z.mT[:, None], J)
     after = frames[:, None] >= joint_frames[None, :]  # (K, n): joint j moves frame k
-    return (col * after[..., None]).transpose(-1, -2)
+    return J * after[:, None, :].to(J.dtype)
 
 
 def frame_targets(path: Path | Segments, target: torch.Tensor, arc: torch.Tensor,
@@ -194,7 +201,8 @@ class SpatialPathHint(HintGenerator):
         if not isinstance(arm, Arm):
             raise ConfigError(f"path3d hint: arm must be a hintik.Arm, not {type(arm).__name__}")
         if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
-            raise ConfigError(f"path3d hint: iterations must be an integer >= 1, got {iterations!r}")
+            raise ConfigError(
+                f"path3d hint: iterations must be an integer >= 1, got {iterations!r}")
         for what, value in (("damping", damping), ("max_step", max_step),
                             ("approach", approach)):
             if not (math.isfinite(value) and value > 0):
@@ -253,20 +261,20 @@ class SpatialPathHint(HintGenerator):
         p = self.arm.transforms(theta)[:, self._reps.to(theta.device), :3, 3]
         return (((p - q) * sw) ** 2).sum((-1, -2))
 
-    def _residual(self, theta: torch.Tensor, theta0: torch.Tensor, q: torch.Tensor,
-                  sw: torch.Tensor, hold: torch.Tensor, T: torch.Tensor | None = None
-                  ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """At ``theta``: the weighted residual ``(B, 3G)``, its Jacobian ``(B, 3G, n)`` and
-        the cost ``(B,)`` of the fit (the hold term included)."""
-        dev, dt = theta.device, theta.dtype
-        reps = self._reps.to(dev)
-        if T is None:
-            T = self.arm.transforms(theta)
-        r = ((q - T[:, reps, :3, 3]) * sw).flatten(1)
+    def _residual(self, T: torch.Tensor, theta: torch.Tensor, theta0: torch.Tensor,
+                  q: torch.Tensor, sw: torch.Tensor, hold: torch.Tensor
+                  ) -> tuple[torch.Tensor, torch.Tensor]:
+        """At ``theta`` (its transforms ``T``): the weighted residual ``(B, 3G)`` and the
+        cost ``(B,)`` of the fit (the hold term included)."""
+        r = ((q - T[:, self._reps.to(theta.device), :3, 3]) * sw).flatten(1)
+        return r, (r * r).sum(-1) + (hold * (theta - theta0) ** 2).sum(-1)
+
+    def _jacobian(self, T: torch.Tensor, sw: torch.Tensor) -> torch.Tensor:
+        """``(B, 3G, n)`` the weighted Jacobian of the residual's points."""
+        dev, dt = T.device, T.dtype
         J = frame_jacobians(T, self._axes.to(device=dev, dtype=dt), self._joint_frames.to(dev),
-                            self._prismatic.to(dev), reps) * sw[..., None]
-        cost = (r * r).sum(-1) + (hold * (theta - theta0) ** 2).sum(-1)
-        return r, J.flatten(1, 2), cost
+                            self._prismatic.to(dev), self._reps.to(dev))
+        return (J * sw[..., None]).flatten(1, 2)
 
     def __call__(self, ctx: HintContext) -> torch.Tensor:
         """theta_h ``(B, n)`` [rad]: the fit of :mod:`hintik.hints.spatial` from ``ctx.theta``.
@@ -283,21 +291,26 @@ class SpatialPathHint(HintGenerator):
         box_lo = (theta0 - self.max_step).clamp(lo, hi)
         box_hi = (theta0 + self.max_step).clamp(lo, hi)
         theta = torch.minimum(torch.maximum(theta0, box_lo), box_hi)  # within the limits
-        r, J, cost = self._residual(theta, theta0, q, sw, hold,
-                                    None if bool((theta != theta0).any()) else T)
+        if bool((theta != theta0).any()):
+            T = self.arm.transforms(theta)
+        r, cost = self._residual(T, theta, theta0, q, sw, hold)
+        J = self._jacobian(T, sw)
         lam2 = torch.full_like(cost, self.damping ** 2)
-        for _ in range(self.iterations):
+        for it in range(self.iterations):
             A = J.mT @ J
             A.diagonal(dim1=-2, dim2=-1).add_(hold + lam2[:, None])
             b = (J.mT @ r[..., None])[..., 0] - hold * (theta - theta0)
             L, _ = torch.linalg.cholesky_ex(A)
             step = torch.cholesky_solve(b[..., None], L)[..., 0]
             trial = torch.minimum(torch.maximum(theta + step, box_lo), box_hi)
-            r_t, J_t, cost_t = self._residual(trial, theta0, q, sw, hold)
+            T_t = self.arm.transforms(trial)
+            r_t, cost_t = self._residual(T_t, trial, theta0, q, sw, hold)
             ok = cost_t <= cost
             theta = torch.where(ok[:, None], trial, theta)
             r = torch.where(ok[:, None], r_t, r)
-            J = torch.where(ok[:, None, None], J_t, J)
             cost = torch.where(ok, cost_t, cost)
             lam2 = torch.where(ok, lam2 * (1 / 9), lam2 * 16).clamp(1e-12, 1e6)
+            if it + 1 < self.iterations:  # the Jacobian at the episodes' accepted theta
+                T = torch.where(ok[:, None, None, None], T_t, T)
+                J = self._jacobian(T, sw)
         return theta
