@@ -118,12 +118,12 @@ def test_suggested_start_poses_are_outside_clear_and_aimed_into_the_pipe(name: s
 def test_pipe_start_pose_finds_a_pose_and_says_when_none_exists() -> None:
     arm = Arm("spatial7")
     sp = pipe([[0.6, 0.2, 0.5], [1.0, 0.3, 0.4], [1.6, 0.3, 0.4]], 0.2, name="tilted")
-    deg = pipe_start_pose(arm, sp, guesses=3, max_iter=150)
+    deg = pipe_start_pose(arm, sp, guesses=2, max_iter=100)
     check = check_start_pose(arm, sp, torch.tensor(np.radians(deg)))
     assert check.ee_error < 1e-3 and check.heading_error < math.radians(1.0)
     assert check.behind >= 0.025 and check.clearance >= 0.025 and check.within_limits
     far = pipe([[5.0, 0.0, 0.6], [6.0, 0.0, 0.6]], 0.25, name="far")
     with pytest.raises(PoseError, match="no clear start pose of spatial7.*'far'"):
-        pipe_start_pose(arm, far, guesses=2, max_iter=30)
+        pipe_start_pose(arm, far, guesses=1, max_iter=20)
     with pytest.raises(PoseError, match="sensor_axis"):
         pipe_start_pose(arm, far, sensor_axis="w")

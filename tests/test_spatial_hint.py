@@ -143,12 +143,23 @@ def _ur5() -> Arm:
     return Arm(str(f), end_link="tool0")
 
 
+def _panda() -> Arm:
+    meta = pytest.importorskip("importlib.metadata")
+    try:
+        dist = meta.distribution("example-robot-data")
+    except meta.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed")
+    f = dist.locate_file("cmeel.prefix/share/example-robot-data/robots/"
+                         "panda_description/urdf/panda.urdf")
+    return Arm(str(f), end_link="panda_hand_tcp")
+
+
 def _jacobian_arm(name: str) -> Arm:
     return {"snake": lambda: Arm("snake"), "spatial7": lambda: Arm("spatial7"),
-            "slide": lambda: Arm(PRISMATIC), "ur5": _ur5}[name]()
+            "slide": lambda: Arm(PRISMATIC), "ur5": _ur5, "panda": _panda}[name]()
 
 
-@pytest.mark.parametrize("name", ["snake", "spatial7", "slide", "ur5"])
+@pytest.mark.parametrize("name", ["snake", "spatial7", "slide", "ur5", "panda"])
 def test_frame_jacobians_equal_autograd_and_central_differences(name: str) -> None:
     arm = _jacobian_arm(name)
     gen = torch.Generator().manual_seed(3)
@@ -282,7 +293,7 @@ def test_snake_follows_pipes_and_bent_paths_from_its_start_poses(arms: dict[str,
     """One batch: an episode per bundled pipe (its own centerline, start pose and segment
     count) and per bent path, 0.6 m deep (0.45 m in the 0.5 m dead end). A 90 deg corner
     asks a node to turn by up to 90 deg, beyond the snake's 75 deg: there the frames stay
-    within 1 cm (measured 8-10 mm), and the same snake with 100 deg limits lays them on it."""
+    within 1 cm (measured 8-10 mm)."""
     arm = arms["snake"]
     names, lines, theta = pipes_and_bends("snake")
     path = polyline_paths(lines)
@@ -296,8 +307,14 @@ def test_snake_follows_pipes_and_bent_paths_from_its_start_poses(arms: dict[str,
     assert max(d[k] for k in SHARP) < 1e-2, d
     ee = (p.target - arm.fk(theta)[:, -1]).norm(dim=-1)
     assert max(v for k, v in zip(names, ee.tolist(), strict=True) if k not in SHARP) < 1e-4
+
+
+def test_a_snake_with_wider_limits_follows_the_sharp_corners_too() -> None:
+    """The same snake with 100 deg limits lays its frames on the 90 deg corners'
+    centerlines (what keeps the bundled snake 1 cm off there is its 75 deg limits)."""
     limit = f"{math.radians(75.0)!r}"
     wide = Arm(resolve_robot("snake").read_text().replace(limit, f"{math.radians(100.0)!r}"))
+    names, lines, _ = pipes_and_bends("snake")
     sharp = [names.index(k) for k in SHARP]
     theta, inside, p = follow(wide, SpatialPathHint(wide), start_pose("snake").expand(2, -1),
                               polyline_paths([lines[i] for i in sharp]),
@@ -418,3 +435,50 @@ def test_path3d_is_registered_and_refuses_bad_options(arms: dict[str, Arm]) -> N
             SpatialPathHint(arm, **bad)
     with pytest.raises(ConfigError, match="hintik.Arm"):
         SpatialPathHint("spatial7")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda", "spatial7"])
+def test_chains_that_cannot_fit_get_the_nearest_configuration(name: str) -> None:
+    """UR5 (shoulder and elbow offsets), Panda (offsets at the elbow and the wrist) and
+    spatial7 cannot lay their frames on a bent path through their tool. With every link
+    inside (every frame weighs 1, the targets fixed) the hint, called until it settles,
+    is no further from the targets than scipy's bounded least squares from the same
+    start, and on the way every call comes nearer; limits and max_step hold."""
+    scipy_opt = pytest.importorskip("scipy.optimize")
+    arm = _jacobian_arm(name)
+    lo, hi = arm.limits()
+    lo = torch.where(torch.isfinite(lo), lo, -math.pi)
+    hi = torch.where(torch.isfinite(hi), hi, math.pi)
+    gen = torch.Generator().manual_seed(4)
+    theta = lo + (hi - lo) * (0.35 + 0.3 * torch.rand(2, arm.dof, generator=gen, dtype=T))
+    Tf = arm.transforms(theta)
+    tool, d = Tf[:, -1, :3, 3].numpy(), Tf[:, -1, :3, 2].numpy()
+    lines = [np.stack([p - 0.6 * u, p, p + 0.3 * u + 0.2 * np.cross(u, [0.0, 0.0, 1.0])])
+             for p, u in zip(tool, d, strict=True)]
+    path = at(polyline_paths(lines), torch.full((2,), 0.65, dtype=T))
+    inside = torch.ones(2, arm.dof, dtype=torch.bool)
+    hint = SpatialPathHint(arm, max_step=0.2, iterations=10)
+    start = theta
+    for _ in range(30):
+        ctx = context(arm, theta, path, inside=inside)
+        new = hint(ctx)
+        assert bool((hint.objective(ctx, new) <= hint.objective(ctx, theta) + 1e-15).all())
+        assert float((new - theta).abs().max()) <= 0.2 + 1e-12
+        assert bool(((new >= lo) & (new <= hi)).all())
+        theta = new
+    ctx = context(arm, start, path, inside=inside)
+    for b in range(2):
+        one = replace(ctx, theta=start[b:b + 1], joints=ctx.joints[b:b + 1],
+                      target=ctx.target[b:b + 1], path=path.rows(torch.tensor([b])),
+                      inside=inside[:1], tips=None, segs=None, psi_max=ctx.psi_max[:1])
+
+        def cost(x: np.ndarray, one: HintContext = one) -> float:
+            th = torch.as_tensor(x, dtype=T)[None]
+            return float(hint.objective(one, th)[0])
+
+        ref = scipy_opt.minimize(cost, start[b].numpy(), method="L-BFGS-B",
+                                 bounds=list(zip(lo.tolist(), hi.tolist(), strict=True)),
+                                 options={"maxiter": 2000, "ftol": 1e-15, "gtol": 1e-12})
+        ours = float(hint.objective(one, theta[b:b + 1])[0])
+        assert ours <= ref.fun + 1e-9, (b, ours, ref.fun)  # measured: equal to 1e-13
+        assert ref.fun < cost(start[b].numpy()) - 1e-3  # there was something to gain

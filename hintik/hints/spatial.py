@@ -228,6 +228,7 @@ class SpatialPathHint(HintGenerator):
         self._lo, self._hi = lo, hi
 
     def link_targets(self, ctx: HintContext) -> torch.Tensor:
+        """Not used: a spatial chain is not posed by planar link angles; call the hint."""
         raise NotImplementedError("path3d gives joint angles directly (call it)")
 
     def weights(self, ctx: HintContext) -> torch.Tensor:
