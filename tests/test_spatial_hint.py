@@ -254,7 +254,7 @@ def test_snake_frames_return_to_a_straight_path(arms: dict[str, Arm]) -> None:
     line = np.array([MOUTH, [2.5, 0.0, 0.6]])
     path = polyline_paths([line] * 3)
     depth = torch.full((3,), 1.8 - 0.6, dtype=T)  # the straight snake's end: every frame fits
-    theta, inside, p = follow(arm, SpatialPathHint(arm), theta, path, depth)
+    theta, inside, p = follow(arm, SpatialPathHint(arm, relax=0.0), theta, path, depth)
     assert bool(inside[:, 9:].all()) and not bool(inside[:, :8].any())  # tips past 0.61 m
     assert float(path_distance(arm, theta, p, inside).max()) < 1e-6
     # p_d is at the snake's full stretch, a singular pose: along the path the end-effector
@@ -298,9 +298,10 @@ def test_snake_follows_pipes_and_bent_paths_from_its_start_poses(arms: dict[str,
     names, lines, theta = pipes_and_bends("snake")
     path = polyline_paths(lines)
     # while p_d advances the hint, moving at most max_step a call, lags (measured: 2 cm
-    # at most, as the body outside uncoils); it settles within 45 calls
-    theta, inside, p = follow(arm, SpatialPathHint(arm), theta, path, _depths(lines, 0.6),
-                              settle=60)
+    # at most, as the body outside uncoils); it settles within 45 calls. relax = 0: the
+    # fit alone (the joint-limit avoidance moves the body outside on, call after call)
+    theta, inside, p = follow(arm, SpatialPathHint(arm, relax=0.0), theta, path,
+                              _depths(lines, 0.6), settle=60)
     assert bool(inside[:, -8:].all())  # well inside: the last 8 links (4 two-axis nodes)
     d = dict(zip(names, path_distance(arm, theta, p, inside).tolist(), strict=True))
     assert max(v for k, v in d.items() if k not in SHARP) < 1e-4, d
@@ -316,7 +317,8 @@ def test_a_snake_with_wider_limits_follows_the_sharp_corners_too() -> None:
     wide = Arm(resolve_robot("snake").read_text().replace(limit, f"{math.radians(100.0)!r}"))
     names, lines, _ = pipes_and_bends("snake")
     sharp = [names.index(k) for k in SHARP]
-    theta, inside, p = follow(wide, SpatialPathHint(wide), start_pose("snake").expand(2, -1),
+    theta, inside, p = follow(wide, SpatialPathHint(wide, relax=0.0),
+                              start_pose("snake").expand(2, -1),
                               polyline_paths([lines[i] for i in sharp]),
                               _depths(lines, 0.6)[sharp], settle=60)
     assert float(path_distance(wide, theta, p, inside).max()) < 1e-4

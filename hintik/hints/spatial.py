@@ -197,7 +197,7 @@ class SpatialPathHint(HintGenerator):
 
     def __init__(self, arm: Arm, *, iterations: int = 4, damping: float = 0.01,
                  hold: float = 0.02, max_step: float = math.radians(3.0),
-                 approach: float = 0.5) -> None:
+                 approach: float = 0.5, relax: float = math.radians(0.5)) -> None:
         if not isinstance(arm, Arm):
             raise ConfigError(f"path3d hint: arm must be a hintik.Arm, not {type(arm).__name__}")
         if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
@@ -207,6 +207,9 @@ class SpatialPathHint(HintGenerator):
                             ("approach", approach)):
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"path3d hint: {what} must be positive, got {value!r}")
+        if not (math.isfinite(relax) and relax >= 0):
+            raise ConfigError(f"path3d hint: relax must be >= 0, got {relax!r}")
+        self.relax = float(relax)
         if not (math.isfinite(hold) and hold >= 0):
             raise ConfigError(f"path3d hint: hold must be >= 0, got {hold!r}")
         self.arm = arm
@@ -294,19 +297,24 @@ class SpatialPathHint(HintGenerator):
         theta = torch.minimum(torch.maximum(theta0, box_lo), box_hi)  # within the limits
         if bool((theta != theta0).any()):
             T = self.arm.transforms(theta)
-        r, cost = self._residual(T, theta, theta0, q, sw, hold)
+        # the joints of links outside are held at their angle moved ``relax`` toward the
+        # middle of their range (joint-limit avoidance: a coiled body uncoils as it
+        # enters); the hold weighs nothing on the links inside
+        rest = theta0 + (0.5 * (lo + hi) - theta0).clamp(-self.relax, self.relax)
+        r, cost = self._residual(T, theta, rest, q, sw, hold)
+        fit0 = (r * r).sum(-1)  # the frames' fit where it starts: no step may worsen it
         J = self._jacobian(T, sw)
         lam2 = torch.full_like(cost, self.damping ** 2)
         for it in range(self.iterations):
             A = J.mT @ J
             A.diagonal(dim1=-2, dim2=-1).add_(hold + lam2[:, None])
-            b = (J.mT @ r[..., None])[..., 0] - hold * (theta - theta0)
+            b = (J.mT @ r[..., None])[..., 0] - hold * (theta - rest)
             L, _ = torch.linalg.cholesky_ex(A)
             step = torch.cholesky_solve(b[..., None], L)[..., 0]
             trial = torch.minimum(torch.maximum(theta + step, box_lo), box_hi)
             T_t = self.arm.transforms(trial)
-            r_t, cost_t = self._residual(T_t, trial, theta0, q, sw, hold)
-            ok = cost_t <= cost
+            r_t, cost_t = self._residual(T_t, trial, rest, q, sw, hold)
+            ok = (cost_t <= cost) & ((r_t * r_t).sum(-1) <= fit0)
             theta = torch.where(ok[:, None], trial, theta)
             r = torch.where(ok[:, None], r_t, r)
             cost = torch.where(ok, cost_t, cost)
