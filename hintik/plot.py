@@ -29,6 +29,8 @@ if TYPE_CHECKING:
 __all__ = [
     "plot_episode",
     "draw_episode",
+    "draw_joint_profiles",
+    "profiles_panel",
     "plot_grid",
     "plot_hints",
     "plot_example32",
@@ -173,7 +175,10 @@ def draw_episode(
     return plt.cm.ScalarMappable(norm=norm, cmap=cmap)
 
 
-def _joint_profiles(ax: Any, ep: Episode) -> None:
+def draw_joint_profiles(ax: Any, ep: Episode) -> None:
+    """The joint angles theta (solid) and the hints theta_h (dotted, where any) over the
+    control steps on one axes (Figs. 8b-10b), wrapped to (-180, 180] deg, with the first
+    contact marked and a legend below the axes. Shared by the planar and 3-D figures."""
     t = np.arange(len(ep.theta))
     for j in range(ep.theta.shape[1]):
         (line,) = ax.plot(*_gaps(t, wrap_deg(ep.theta[:, j])), lw=1.2, label=f"theta{j + 1}")
@@ -190,6 +195,14 @@ def _joint_profiles(ax: Any, ep: Episode) -> None:
     ax.set_ylabel(_WRAPPED)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=3, frameon=False)
     ax.grid(alpha=0.3)
+
+
+def profiles_panel(ax: Any, ep: Episode, label: str = "(b)") -> None:
+    """Panel ``label`` of an episode figure: :func:`draw_joint_profiles` under a title
+    that says which line is which."""
+    draw_joint_profiles(ax, ep)
+    key = "(solid: theta, dotted: hint theta_h)" if np.isfinite(ep.hint).any() else "(no hint)"
+    ax.set_title(_fill(f"{label} joint angle profiles {key}", ax), fontsize=_TITLE_PT)
 
 
 def _save(fig: Any, path: str | Path) -> Path:
@@ -214,9 +227,7 @@ def plot_episode(ep: Episode, space: Space, path: str | Path, *, title: str | No
     )
     sm = draw_episode(a, ep, space, title=title, legend=True)
     fig.colorbar(sm, ax=a, label="control step (arm snapshots)", shrink=0.75, pad=0.02)
-    _joint_profiles(b, ep)
-    key = "(solid: theta, dotted: hint theta_h)" if np.isfinite(ep.hint).any() else "(no hint)"
-    b.set_title(_fill(f"(b) joint angle profiles {key}", b), fontsize=_TITLE_PT)
+    profiles_panel(b, ep)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -261,7 +272,7 @@ def plot_hints(ep: Episode, path: str | Path) -> Path:
     """The hint generator's profiles theta_h along a run beside the joints that followed."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    _joint_profiles(ax, ep)
+    draw_joint_profiles(ax, ep)
     ax.set_title(
         _fill(
             f"hint {ep.hint_name} ({ep.robot} in {ep.space}, {ep.controller}): "
