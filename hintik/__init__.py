@@ -39,6 +39,8 @@ _LAZY = {
     "PlannerConfig": "hintik.planner",
     "Episode": "hintik.result",
     "plot_episode": "hintik.plot",
+    "plot_episode_3d": "hintik.plot3d",
+    "write_html": "hintik.plot3d",
     "make_controller": "hintik.controllers",
     "make_hint": "hintik.hints",
     "CONTROLLERS": "hintik.controllers",

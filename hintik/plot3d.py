@@ -1,0 +1,524 @@
+"""3-D figures of an episode: a static figure (matplotlib's mplot3d) and a
+self-contained interactive page (plotly), both imported lazily.
+
+:func:`plot_episode_3d` draws the space in 3-D (a round pipe as a translucent tube
+around its centerline with the bulkhead at its mouth, a triangle mesh as its
+translucent triangles, a planar space's walls as vertical strips about z = 0), the
+arm's snapshots (frame origins joined) coloured by control step with a colour bar, the
+planned path and the target trail, on equal axis scales, beside the joint profiles of
+the planar figure (:func:`hintik.plot.profiles_panel`). :func:`write_html` writes the
+same scene as one HTML file with plotly.js inlined (no server, no network): the arm at
+every step behind a time slider and a play button.
+
+The space is read by duck type, ``getattr(space, "kind", "planar")``:
+
+* ``"pipe"``: ``centerline (P, 3)`` [m] from the mouth and ``radius`` [m]
+  (:class:`hintik.spaces.pipe.Pipe`);
+* ``"mesh"``: ``vertices (V, 3)`` [m] and ``faces (F, 3)`` vertex indices;
+* ``"planar"``: ``walls (W, 2, 3)`` [m] and ``diameter`` [m] (:class:`hintik.space.Space`).
+
+The arm is always drawn over the space (the tube is see-through), so a snapshot
+inside the pipe stays visible from any view.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+
+from hintik.errors import HintikError, OutputError, SpaceError
+from hintik.plot import (
+    _CMAP,
+    _TITLE_PT,
+    _fill,
+    _plt,
+    _save,
+    contact_point,
+    episode_title,
+    first_contact,
+    profiles_panel,
+)
+from hintik.spaces.pipe_geometry import pipe_point_clearance
+
+if TYPE_CHECKING:
+    from hintik.result import Episode
+
+__all__ = [
+    "plot_episode_3d",
+    "draw_episode_3d",
+    "figure_3d",
+    "write_html",
+    "episode_figure_html",
+    "tube_surface",
+    "bulkhead_surface",
+    "wall_quads",
+    "snapshot_steps",
+    "contact_point_3d",
+    "ARM_HTML",
+]
+
+#: the arm's colour on the interactive page (the static figure colours it by step)
+ARM_HTML = "#1f3fbf"
+_PATH = "#d62728"
+_TARGET = "#ff7f0e"
+_WALL = "#8c8c8c"
+_CONTACT = "#ff00ff"
+#: points around each ring of the tube surface
+_AROUND = 32
+#: [deg] largest turn between two rings of a rounded corner or of the end cap
+_ARC_STEP = 10.0
+#: the bulkhead is drawn out to this many pipe radii from the mouth
+_BULKHEAD = 2.5
+
+
+def _kind(space: Any) -> str:
+    kind = getattr(space, "kind", "planar")
+    if kind not in ("planar", "pipe", "mesh"):
+        raise SpaceError(f"{getattr(space, 'name', 'space')}: 3-D figures draw planar, pipe "
+                         f"and mesh spaces, not kind {kind!r}")
+    return str(kind)
+
+
+# ---------------------------------------------------------------- geometry
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _normal_to(t: np.ndarray) -> np.ndarray:
+    """A unit vector normal to the unit vector ``t``."""
+    a = np.array([0.0, 0.0, 1.0]) if abs(t[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    return _unit(np.cross(t, a))
+
+
+def _turn(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
+    """``v`` turned by ``angle`` [rad] about the unit ``axis`` (Rodrigues' formula)."""
+    c, s = math.cos(angle), math.sin(angle)
+    return v * c + np.cross(axis, v) * s + axis * float(axis @ v) * (1.0 - c)
+
+
+def _ring(centre: np.ndarray, t: np.ndarray, n: np.ndarray, radius: float) -> np.ndarray:
+    """``(_AROUND + 1, 3)`` points of the circle of ``radius`` about ``centre`` normal to
+    ``t`` (``n`` a unit normal of ``t``); the first point is repeated at the end."""
+    phi = np.linspace(0.0, 2.0 * np.pi, _AROUND + 1)[:, None]
+    return centre + radius * (np.cos(phi) * n + np.sin(phi) * np.cross(t, n))
+
+
+def _corner(c: np.ndarray, ta: np.ndarray, tb: np.ndarray, n: np.ndarray, radius: float,
+            room: float) -> tuple[np.ndarray, np.ndarray]:
+    """The rings of the boundary at a corner ``c`` from the direction ``ta`` to ``tb``
+    (``n`` the ring normal on arrival) and the ring normal on leaving.
+
+    A generator on the outside of the turn goes round the sphere of ``radius`` about
+    ``c``; one on the inside stops at the crease where the two cylinders meet (in the
+    plane through ``c`` normal to ``ta + tb``, at most ``room`` back along ``ta``).
+    """
+    cross = np.cross(ta, tb)
+    angle = math.atan2(float(np.linalg.norm(cross)), float(ta @ tb))
+    if angle < 1e-9:
+        return _ring(c, ta, n, radius)[None], n
+    axis = _unit(cross) if np.linalg.norm(cross) > 1e-12 else _normal_to(ta)
+    steps = max(1, math.ceil(math.degrees(angle) / _ARC_STEP))
+    rings = np.stack([_ring(c, _turn(ta, axis, angle * k / steps),
+                            _turn(n, axis, angle * k / steps), radius)
+                      for k in range(steps + 1)])
+    d0 = (rings[0] - c) / radius  # (A + 1, 3) unit directions on arrival
+    inner = d0 @ np.cross(axis, ta) > 0.0  # toward the turn
+    back = -radius * (d0 @ tb) / max(1.0 + float(ta @ tb), 1e-9)
+    crease = c + radius * d0 + np.maximum(back, -room)[:, None] * ta
+    rings[:, inner] = crease[inner]
+    return rings, _turn(n, axis, angle)
+
+
+def tube_surface(centerline: np.ndarray, radius: float) -> np.ndarray:
+    """``(R, A + 1, 3)`` [m] rings of the boundary of a pipe's free space.
+
+    The free space is the set of points within ``radius`` of the polyline ``centerline``
+    ``(P, 3)`` (a chain of capsules), so its boundary is the set at distance exactly
+    ``radius``: each segment a cylinder, each corner the sphere about the corner point
+    on the outside of the turn (rings every <= 10 deg of it) and the crease where the
+    two cylinders meet on the inside, the far end a hemispherical cap; the mouth is left
+    open. Ring frames are carried along by parallel transport (no twist), so that
+    consecutive rings join into one smooth surface (matplotlib's ``plot_surface``,
+    plotly's ``Surface``).
+    """
+    c = np.asarray(centerline, dtype=float)
+    seg = np.diff(c, axis=0)
+    length = np.linalg.norm(seg, axis=1)
+    t = seg / length[:, None]
+    n = _normal_to(t[0])
+    rings = [_ring(c[0], t[0], n, radius)[None]]
+    for i in range(1, len(t)):
+        corner, n = _corner(c[i], t[i - 1], t[i], n, radius, min(length[i - 1], length[i]))
+        rings.append(corner)
+    end = math.ceil(90.0 / _ARC_STEP)
+    for k in range(end + 1):  # the cap: k = 0 is the last segment's end ring
+        b = 0.5 * math.pi * k / end
+        rings.append(_ring(c[-1] + radius * math.sin(b) * t[-1], t[-1], n,
+                           radius * math.cos(b))[None])
+    return np.concatenate(rings)
+
+
+def bulkhead_surface(mouth: np.ndarray, axis: np.ndarray, radius: float,
+                     outer: float | None = None) -> np.ndarray:
+    """``(2, A + 1, 3)`` [m] the bulkhead drawn as an annulus: its inner ring is the
+    opening (``radius`` about ``mouth``, normal to ``axis``), its outer ring ``outer``
+    (default 2.5 radii)."""
+    t = _unit(np.asarray(axis, dtype=float))
+    n = _normal_to(t)
+    m = np.asarray(mouth, dtype=float)
+    return np.stack([_ring(m, t, n, radius), _ring(m, t, n, outer or _BULKHEAD * radius)])
+
+
+def wall_quads(walls: np.ndarray, half_height: float) -> np.ndarray:
+    """``(W, 4, 3)`` [m] each planar wall segment ``(W, 2, 3)`` as a vertical strip
+    from ``z - half_height`` to ``z + half_height``."""
+    w = np.asarray(walls, dtype=float)
+    up = np.array([0.0, 0.0, half_height])
+    return np.stack([w[:, 0] - up, w[:, 1] - up, w[:, 1] + up, w[:, 0] + up], axis=1)
+
+
+def snapshot_steps(T: int, every: int | None = None) -> list[int]:
+    """The steps drawn of a run of ``T`` states: every ``every``-th (default about 25
+    snapshots) and the last."""
+    every = every or max(1, T // 25)
+    return sorted(set(range(0, T, every)) | {T - 1})
+
+
+def contact_point_3d(ep: Episode, space: Any, step: int) -> np.ndarray | None:
+    """``(3,)`` [m] the point of the arm at ``step`` nearest the solid, or None where it
+    is not known (a mesh).
+
+    A planar space: :func:`hintik.plot.contact_point`; a pipe: the least clearance
+    (:func:`hintik.spaces.pipe_geometry.pipe_point_clearance`) over 65 points a link.
+    """
+    kind = _kind(space)
+    if kind == "planar":
+        return contact_point(ep, space, step)
+    if kind == "mesh":
+        return None
+    pts = np.asarray(ep.joints[step], dtype=float)
+    s = np.linspace(0.0, 1.0, 65)[:, None, None]
+    samples = (pts[:-1] + s * (pts[1:] - pts[:-1])).reshape(-1, 3)
+    c = torch.as_tensor(np.asarray(space.centerline, dtype=float))[None]
+    clr = pipe_point_clearance(torch.as_tensor(samples)[None], c, None, float(space.radius))
+    return samples[int(clr[0].argmin())]
+
+
+def _space_points(space: Any) -> np.ndarray:
+    """``(N, 3)`` points that bound the drawn space."""
+    kind = _kind(space)
+    if kind == "pipe":
+        c = np.asarray(space.centerline, dtype=float)
+        tube = tube_surface(c, float(space.radius)).reshape(-1, 3)
+        rim = bulkhead_surface(c[0], c[1] - c[0], float(space.radius))[1]
+        return np.concatenate([tube, rim])
+    if kind == "mesh":
+        return np.asarray(space.vertices, dtype=float).reshape(-1, 3)
+    return wall_quads(space.walls, _half_height(space)).reshape(-1, 3)
+
+
+def _half_height(space: Any) -> float:
+    return 0.25 * float(space.diameter)
+
+
+def _drawn_points(ep: Episode, space: Any) -> np.ndarray:
+    """``(N, 3)`` [m] every finite point drawn: arm, path, target trail, space."""
+    pts = np.concatenate([np.asarray(ep.joints, dtype=float).reshape(-1, 3),
+                          np.asarray(ep.path, dtype=float).reshape(-1, 3),
+                          np.asarray(ep.target, dtype=float).reshape(-1, 3),
+                          _space_points(space)])
+    return pts[np.isfinite(pts).all(1)]
+
+
+def _bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)`` axis limits holding ``points`` with a 4 % margin, each axis at least
+    30 % as long as the longest (a flat scene keeps some depth); drawn with box sides
+    ``hi - lo`` the three axes share one scale."""
+    lo, hi = points.min(0), points.max(0)
+    centre, half = (lo + hi) / 2.0, (hi - lo) / 2.0 * 1.04
+    half = np.maximum(half, max(0.3 * float(half.max()), 1e-3))
+    return centre - half, centre + half
+
+
+def _view(points: np.ndarray, base: np.ndarray) -> tuple[float, float]:
+    """``(elevation, azimuth)`` [deg] of a camera on ``points``.
+
+    Elevation: that of the normal of their best-fitting plane (the direction they vary
+    least in), held between 20 and 60 deg so that both the layout and the depth show.
+    Azimuth: broadside to their main horizontal spread, turned 25 deg, from the side of
+    ``base`` (the arm's root), so that the arm stands in front of the space.
+    """
+    x = points - points.mean(0)
+    n = np.linalg.svd(x, full_matrices=False)[2][-1]
+    elev = float(np.clip(np.degrees(np.arcsin(min(1.0, abs(float(n[2]))))), 20.0, 60.0))
+    w, v = np.linalg.eigh(x[:, :2].T @ x[:, :2])
+    side = np.array([-v[1, -1], v[0, -1]])  # normal to the main horizontal direction
+    toward = base[:2] - points[:, :2].mean(0)
+    side = -side if side @ toward < 0 else side
+    azim = float(np.degrees(np.arctan2(side[1], side[0]))) + 25.0
+    return elev, azim
+
+
+# ---------------------------------------------------------------- matplotlib
+def _draw_space_3d(ax: Any, space: Any) -> None:
+    """The space on a 3-D axes, under everything else (zorder 1)."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    kind = _kind(space)
+    if kind == "pipe":
+        c = np.asarray(space.centerline, dtype=float)
+        s = tube_surface(c, float(space.radius))
+        ax.plot_surface(s[..., 0], s[..., 1], s[..., 2], color=_WALL, alpha=0.16,
+                        linewidth=0, shade=True, zorder=1)
+        b = bulkhead_surface(c[0], c[1] - c[0], float(space.radius))
+        ax.plot_surface(b[..., 0], b[..., 1], b[..., 2], color="0.35", alpha=0.25,
+                        linewidth=0, zorder=1)
+        for ring in (b[0], b[1]):
+            ax.plot(*ring.T, color="0.25", lw=0.8, zorder=1)
+        ax.plot(*c.T, ":", color="0.45", lw=0.8, zorder=1)
+    elif kind == "mesh":
+        tri = np.asarray(space.vertices, dtype=float)[np.asarray(space.faces, dtype=int)]
+        ax.add_collection3d(Poly3DCollection(tri, facecolor=_WALL, edgecolor="0.55",
+                                             linewidths=0.2, alpha=0.16, zorder=1))
+    else:
+        q = wall_quads(space.walls, _half_height(space))
+        ax.add_collection3d(Poly3DCollection(q, facecolor=_WALL, edgecolor="none",
+                                             alpha=0.2, zorder=1))
+        for w in np.asarray(space.walls, dtype=float):
+            ax.plot(*w.T, color="0.15", lw=1.4, zorder=1)
+
+
+def _equal_scales(ax: Any, lo: np.ndarray, hi: np.ndarray) -> None:
+    """Limits ``lo``..``hi`` on a box of sides ``hi - lo``: one scale on all axes."""
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(tuple(float(v) for v in hi - lo))
+
+
+def draw_episode_3d(ax: Any, ep: Episode, space: Any, *, every: int | None = None,
+                    title: str | None = None) -> Any:
+    """The space, the arm's snapshots, the planned path and the target trail on a 3-D
+    axes (``projection="3d"``), on equal scales, with a legend below it.
+
+    Snapshots (:func:`snapshot_steps`) are coloured by control step (viridis, start
+    dark), drawn in time order over the space; a collided run draws the arm at its
+    first contact in magenta with a cross at the contact point. Returns the colour
+    mapping of the snapshots (a ScalarMappable) for a colour bar.
+    """
+    plt = _plt()
+    from matplotlib.patches import Patch
+
+    ax.computed_zorder = False  # the arm over the see-through space, from any view
+    _draw_space_3d(ax, space)
+    T = len(ep.theta)
+    norm = plt.Normalize(0, max(1, T - 1))
+    cmap = plt.get_cmap(_CMAP)
+    ax.plot(*np.asarray(ep.path, dtype=float).T, "--", color=_PATH, lw=1.1, zorder=2,
+            label="planned path")
+    ax.plot(*np.asarray(ep.target, dtype=float).T, color=_TARGET, lw=1.4, alpha=0.8,
+            zorder=2, label="target trail p_d")
+    for t in snapshot_steps(T, every):
+        ax.plot(*np.asarray(ep.joints[t], dtype=float).T, "-o", color=cmap(norm(t)),
+                lw=1.1, ms=2.0, alpha=0.9, zorder=3)
+    ax.plot(*np.asarray(ep.joints[0, 0], dtype=float)[:, None], "ks", ms=5, zorder=4,
+            label="base")
+    ax.plot([], [], "-o", color=cmap(0.5), lw=1.1, ms=2.0, label="arm (colour: step)")
+    k = first_contact(ep)
+    if k is not None:
+        ax.plot(*np.asarray(ep.joints[k], dtype=float).T, "-o", color=_CONTACT, lw=1.8,
+                ms=2.5, zorder=5)
+        c = contact_point_3d(ep, space, k)
+        label = f"contact (step {k}; arm then: magenta)"
+        if c is not None:
+            ax.plot(*c[:, None], "X", color=_CONTACT, mec="black", ms=9, zorder=6, label=label)
+        else:
+            ax.plot([], [], "-o", color=_CONTACT, label=label)
+    handles, labels = ax.get_legend_handles_labels()
+    handles.append(Patch(facecolor=_WALL, alpha=0.4, label=f"{_kind(space)} walls"))
+    pts = _drawn_points(ep, space)
+    _equal_scales(ax, *_bounds(pts))
+    ax.view_init(*_view(pts, np.asarray(ep.joints[0, 0], dtype=float)))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title(_fill(title or episode_title(ep, space), ax), fontsize=_TITLE_PT)
+    ax.legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.06),
+              ncol=3, frameon=False)
+    return plt.cm.ScalarMappable(norm=norm, cmap=cmap)
+
+
+def figure_3d(ep: Episode, space: Any, *, title: str | None = None) -> tuple[Any, Any]:
+    """The figure of :func:`plot_episode_3d`, not saved: ``(figure, 3-D axes)``."""
+    plt = _plt()
+    fig = plt.figure(figsize=(14, 6.4))
+    gs = fig.add_gridspec(1, 2, width_ratios=[1.5, 1])
+    a = fig.add_subplot(gs[0], projection="3d")
+    b = fig.add_subplot(gs[1])
+    sm = draw_episode_3d(a, ep, space, title=title)
+    fig.colorbar(sm, ax=a, label="control step (arm snapshots)", shrink=0.6, pad=0.1)
+    profiles_panel(b, ep)
+    fig.tight_layout()
+    return fig, a
+
+
+def plot_episode_3d(ep: Episode, space: Any, path: str | Path, *,
+                    title: str | None = None) -> Path:
+    """Write the 3-D figure of a run: (a) the space, the arm's snapshots coloured by
+    step, the planned path and the target trail (:func:`draw_episode_3d`), (b) the
+    joint profiles as in :func:`hintik.plot.plot_episode`.
+
+    The image type follows ``path``'s suffix (png, pdf, svg, ...: whatever matplotlib
+    writes). ``title`` (default: :func:`hintik.plot.episode_title`) heads panel (a).
+    Raises :class:`OutputError` if the file cannot be written, :class:`HintikError`
+    without matplotlib.
+    """
+    fig, _ = figure_3d(ep, space, title=title)
+    return _save(fig, path)
+
+
+# ---------------------------------------------------------------- plotly
+def _go() -> Any:
+    try:
+        import plotly.graph_objects as go
+    except ImportError:
+        raise HintikError("interactive pages need plotly: pip install 'hintik[plot]'") from None
+    return go
+
+
+def _surface(go: Any, s: np.ndarray, colour: str, opacity: float, name: str) -> Any:
+    return go.Surface(x=s[..., 0], y=s[..., 1], z=s[..., 2], opacity=opacity, name=name,
+                      colorscale=[[0.0, colour], [1.0, colour]], showscale=False,
+                      hoverinfo="skip", showlegend=True)
+
+
+def _space_traces(go: Any, space: Any) -> list[Any]:
+    """The space as plotly traces (surfaces, a mesh, lines)."""
+    kind = _kind(space)
+    if kind == "pipe":
+        c = np.asarray(space.centerline, dtype=float)
+        r = float(space.radius)
+        b = bulkhead_surface(c[0], c[1] - c[0], r)
+        return [_surface(go, tube_surface(c, r), _WALL, 0.25, "pipe wall"),
+                _surface(go, b, "#595959", 0.35, "bulkhead"),
+                go.Scatter3d(x=c[:, 0], y=c[:, 1], z=c[:, 2], mode="lines", name="centerline",
+                             line={"color": "#737373", "width": 2, "dash": "dot"})]
+    if kind == "mesh":
+        v = np.asarray(space.vertices, dtype=float)
+        f = np.asarray(space.faces, dtype=int)
+        return [go.Mesh3d(x=v[:, 0], y=v[:, 1], z=v[:, 2], i=f[:, 0], j=f[:, 1], k=f[:, 2],
+                          color=_WALL, opacity=0.3, name="mesh", showlegend=True,
+                          hoverinfo="skip")]
+    q = wall_quads(space.walls, _half_height(space))
+    v = q.reshape(-1, 3)
+    base = 4 * np.arange(len(q))
+    i = np.concatenate([base, base])
+    j = np.concatenate([base + 1, base + 2])
+    k = np.concatenate([base + 2, base + 3])
+    w = np.asarray(space.walls, dtype=float)
+    seg = np.full((len(w) * 3, 3), np.nan)
+    seg[0::3], seg[1::3] = w[:, 0], w[:, 1]
+    return [go.Mesh3d(x=v[:, 0], y=v[:, 1], z=v[:, 2], i=i, j=j, k=k, color=_WALL,
+                      opacity=0.3, name="walls", showlegend=True, hoverinfo="skip"),
+            go.Scatter3d(x=seg[:, 0], y=seg[:, 1], z=seg[:, 2], mode="lines",
+                         line={"color": "#262626", "width": 3}, showlegend=False)]
+
+
+def _arm(go: Any, pts: np.ndarray, step: int) -> Any:
+    return go.Scatter3d(x=pts[:, 0], y=pts[:, 1], z=pts[:, 2], mode="lines+markers",
+                        name="arm", line={"color": ARM_HTML, "width": 9},
+                        marker={"color": ARM_HTML, "size": 3.5},
+                        hovertemplate=f"step {step}<br>(%{{x:.3f}}, %{{y:.3f}}, %{{z:.3f}}) m"
+                        "<extra>arm</extra>")
+
+
+def _slider(steps: list[int], active: int) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The time slider and the play / pause buttons over frames named by step."""
+    now = {"mode": "immediate", "frame": {"duration": 0, "redraw": True},
+           "transition": {"duration": 0}}
+    slider = {"active": active, "pad": {"t": 30}, "len": 0.9, "x": 0.1,
+              "currentvalue": {"prefix": "control step ", "font": {"color": "#2a3f5f"}},
+              "font": {"color": "rgba(0,0,0,0)"},  # up to 200 steps: no tick labels
+              "steps": [{"label": str(t), "method": "animate", "args": [[str(t)], now]}
+                        for t in steps]}
+    play = {"fromcurrent": True, "frame": {"duration": 40, "redraw": True},
+            "transition": {"duration": 0}}
+    buttons = {"type": "buttons", "showactive": False, "x": 0.0, "y": 0.0,
+               "xanchor": "left", "yanchor": "top", "pad": {"t": 30, "r": 10},
+               "buttons": [{"label": "play", "method": "animate", "args": [None, play]},
+                           {"label": "pause", "method": "animate",
+                            "args": [[None], {**now, "mode": "immediate"}]}]}
+    return slider, buttons
+
+
+def episode_figure_html(ep: Episode, space: Any, *, title: str | None = None,
+                        max_frames: int = 200) -> Any:
+    """The plotly figure of :func:`write_html` (a ``plotly.graph_objects.Figure``).
+
+    Traces: the space, the planned path, the target trail, the base, and the arm
+    (frame origins joined, colour :data:`ARM_HTML`), which the frames move: one frame
+    per drawn step (at most ``max_frames``, evenly spread, the first and last
+    included), named by the step. The figure opens at the last step.
+    """
+    go = _go()
+    T = len(ep.theta)
+    steps = sorted(set(np.linspace(0, T - 1, min(T, max(2, max_frames))).round().astype(int)))
+    joints = np.asarray(ep.joints, dtype=float)
+    path, target = np.asarray(ep.path, dtype=float), np.asarray(ep.target, dtype=float)
+    traces = _space_traces(go, space) + [
+        go.Scatter3d(x=path[:, 0], y=path[:, 1], z=path[:, 2], mode="lines",
+                     name="planned path", line={"color": _PATH, "width": 4, "dash": "dash"}),
+        go.Scatter3d(x=target[:, 0], y=target[:, 1], z=target[:, 2], mode="lines",
+                     name="target trail p_d", line={"color": _TARGET, "width": 3}),
+        go.Scatter3d(x=joints[0, :1, 0], y=joints[0, :1, 1], z=joints[0, :1, 2],
+                     mode="markers", name="base",
+                     marker={"color": "black", "size": 5, "symbol": "square"}),
+    ]
+    arm = len(traces)
+    traces.append(_arm(go, joints[steps[-1]], steps[-1]))
+    frames = [go.Frame(name=str(t), data=[_arm(go, joints[t], t)], traces=[arm])
+              for t in steps]
+    slider, buttons = _slider([int(t) for t in steps], len(steps) - 1)
+    pts = _drawn_points(ep, space)
+    lo, hi = _bounds(pts)
+    box = {f"{a}axis": {"range": [lo[i], hi[i]], "title": f"{a} [m]"}
+           for i, a in enumerate("xyz")}
+    ratio = (hi - lo) / float((hi - lo).max())
+    elev, azim = np.radians(_view(pts, joints[0, 0]))
+    eye = 2.0 * np.array([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim),
+                          np.sin(elev)])
+    head = (title or episode_title(ep, space)).replace("\n", "<br>")
+    fig = go.Figure(data=traces, frames=frames)
+    fig.update_layout(title={"text": head, "font": {"size": 13}},
+                      scene={**box, "aspectmode": "manual",
+                             "aspectratio": dict(zip("xyz", ratio.tolist(), strict=True)),
+                             "camera": {"eye": dict(zip("xyz", eye.tolist(), strict=True))}},
+                      sliders=[slider], updatemenus=[buttons],
+                      legend={"x": 0.0, "y": 1.0, "bgcolor": "rgba(255,255,255,0.6)"},
+                      margin={"l": 0, "r": 0, "t": 70, "b": 0}, template="plotly_white")
+    return fig
+
+
+def write_html(ep: Episode, space: Any, path: str | Path, *, title: str | None = None,
+               max_frames: int = 200) -> Path:
+    """Write a self-contained interactive page of a run: the space (pipe, mesh or
+    walls), the planned path, the target trail and the arm over time with a time
+    slider and play / pause (:func:`episode_figure_html`).
+
+    plotly.js is inlined, so the page opens from the file in any browser with no
+    server and no network (about 5 MB). Raises :class:`HintikError` without plotly
+    (``pip install 'hintik[plot]'``), :class:`OutputError` if the file cannot be
+    written.
+    """
+    fig = episode_figure_html(ep, space, title=title, max_frames=max_frames)
+    p = Path(path)
+    try:
+        fig.write_html(p, include_plotlyjs=True, full_html=True, auto_play=False,
+                       config={"displaylogo": False, "responsive": True})
+    except OSError as exc:
+        raise OutputError(f"{p}: cannot write ({exc.strerror or exc})") from None
+    return p
