@@ -374,11 +374,22 @@ def plot_episode_3d(ep: Episode, space: Any, path: str | Path, *,
 
     The image type follows ``path``'s suffix (png, pdf, svg, ...: whatever matplotlib
     writes). ``title`` (default: :func:`hintik.plot.episode_title`) heads panel (a).
-    Raises :class:`OutputError` if the file cannot be written, :class:`HintikError`
-    without matplotlib.
+    Raises :class:`OutputError` for an unknown image type or a file that cannot be
+    written, :class:`HintikError` without matplotlib.
     """
+    _image_type(path)
     fig, _ = figure_3d(ep, space, title=title)
     return _save(fig, path)
+
+
+def _image_type(path: str | Path) -> None:
+    """Raise :class:`OutputError` if matplotlib writes no image of ``path``'s suffix."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    kinds = FigureCanvasBase.get_supported_filetypes()
+    ext = Path(path).suffix.lower().lstrip(".")
+    if ext and ext not in kinds:
+        raise OutputError(f"{path}: unknown image type {ext!r}; use one of: png, pdf, svg")
 
 
 # ---------------------------------------------------------------- plotly
@@ -436,18 +447,36 @@ def _arm(go: Any, pts: np.ndarray, step: int) -> Any:
                         "<extra>arm</extra>")
 
 
+def _contact_traces(go: Any, ep: Episode, space: Any) -> list[Any]:
+    """A collided run's arm at its first contact (magenta) and the contact point."""
+    k = first_contact(ep)
+    if k is None:
+        return []
+    pts = np.asarray(ep.joints[k], dtype=float)
+    out = [go.Scatter3d(x=pts[:, 0], y=pts[:, 1], z=pts[:, 2], mode="lines+markers",
+                        name=f"arm at contact (step {k})",
+                        line={"color": _CONTACT, "width": 5},
+                        marker={"color": _CONTACT, "size": 2.5})]
+    c = contact_point_3d(ep, space, k)
+    if c is not None:
+        out.append(go.Scatter3d(x=c[:1], y=c[1:2], z=c[2:], mode="markers", name="contact",
+                                marker={"color": _CONTACT, "size": 7, "symbol": "x",
+                                        "line": {"color": "black", "width": 1}}))
+    return out
+
+
 def _slider(steps: list[int], active: int) -> tuple[dict[str, Any], dict[str, Any]]:
     """The time slider and the play / pause buttons over frames named by step."""
     now = {"mode": "immediate", "frame": {"duration": 0, "redraw": True},
            "transition": {"duration": 0}}
-    slider = {"active": active, "pad": {"t": 30}, "len": 0.9, "x": 0.1,
+    slider = {"active": active, "pad": {"t": 30}, "len": 0.85, "x": 0.15,
               "currentvalue": {"prefix": "control step ", "font": {"color": "#2a3f5f"}},
               "font": {"color": "rgba(0,0,0,0)"},  # up to 200 steps: no tick labels
               "steps": [{"label": str(t), "method": "animate", "args": [[str(t)], now]}
                         for t in steps]}
     play = {"fromcurrent": True, "frame": {"duration": 40, "redraw": True},
             "transition": {"duration": 0}}
-    buttons = {"type": "buttons", "showactive": False, "x": 0.0, "y": 0.0,
+    buttons = {"type": "buttons", "direction": "left", "showactive": False, "x": 0.0, "y": 0.0,
                "xanchor": "left", "yanchor": "top", "pad": {"t": 30, "r": 10},
                "buttons": [{"label": "play", "method": "animate", "args": [None, play]},
                            {"label": "pause", "method": "animate",
@@ -478,6 +507,7 @@ def episode_figure_html(ep: Episode, space: Any, *, title: str | None = None,
                      mode="markers", name="base",
                      marker={"color": "black", "size": 5, "symbol": "square"}),
     ]
+    traces += _contact_traces(go, ep, space)
     arm = len(traces)
     traces.append(_arm(go, joints[steps[-1]], steps[-1]))
     frames = [go.Frame(name=str(t), data=[_arm(go, joints[t], t)], traces=[arm])

@@ -10,6 +10,7 @@ every URL the page requests, runs JavaScript in it and takes screenshots.
 from __future__ import annotations
 
 import base64
+import fcntl
 import io
 import json
 import os
@@ -52,10 +53,15 @@ class Browser:
         self._id = 0
         to_r, self._to = os.pipe()
         self._from, from_w = os.pipe()
+        # the child's ends above 4 (close-on-exec), so that putting one on 3 or 4 in the
+        # child cannot overwrite the other
+        high = [fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 10) for fd in (to_r, from_w)]
+        os.close(to_r)
+        os.close(from_w)
 
         def fds() -> None:  # the child's fd 3 reads our commands, its fd 4 answers
-            os.dup2(to_r, 3)
-            os.dup2(from_w, 4)
+            os.dup2(high[0], 3)  # dup2 clears close-on-exec: 3 and 4 stay open
+            os.dup2(high[1], 4)
 
         self._proc = subprocess.Popen(
             [exe, "--headless", "--no-sandbox", "--remote-debugging-pipe",
@@ -63,10 +69,10 @@ class Browser:
              "--no-default-browser-check", "--disable-extensions", "--mute-audio",
              f"--window-size={width},{height}", "--hide-scrollbars", "about:blank"],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            preexec_fn=fds, pass_fds=(3, 4),  # noqa: PLW1509 - only dup2 before exec
+            preexec_fn=fds, close_fds=False,  # every other fd of ours is close-on-exec
         )
-        os.close(to_r)
-        os.close(from_w)
+        for fd in high:
+            os.close(fd)
         target = self.send("Target.createTarget", url="about:blank")["targetId"]
         self._session = self.send("Target.attachToTarget", targetId=target,
                                   flatten=True)["sessionId"]

@@ -262,9 +262,20 @@ def test_plot_episode_3d_writes_by_suffix(tmp_path: Path, ext: str) -> None:
         assert magenta.sum() > 50  # the arm at its first contact, and the contact cross
 
 
-def test_plot_episode_3d_unwritable(tmp_path: Path) -> None:
+def test_plot_episode_3d_unwritable_or_unknown_type(tmp_path: Path) -> None:
     with pytest.raises(OutputError, match="cannot write"):
         plot_episode_3d(REACH, PIPE, tmp_path / "no" / "r.png")
+    with pytest.raises(OutputError, match="unknown image type 'docx'; use one of: png"):
+        plot_episode_3d(REACH, PIPE, tmp_path / "r.docx")
+
+
+def test_a_run_of_one_state_draws(tmp_path: Path) -> None:
+    """An episode stopped before its first step (T = 0) still has a figure and a page."""
+    pytest.importorskip("plotly")
+    ep = _episode(_reach()[:1], np.full(1, 0.04))
+    assert plot_episode_3d(ep, PIPE, tmp_path / "r.png").stat().st_size > 0
+    fig = episode_figure_html(ep, PIPE)
+    assert [f.name for f in fig.frames] == ["0"] and len(fig.layout.sliders[0].steps) == 1
 
 
 # ---------------------------------------------------------------- the page
@@ -291,6 +302,11 @@ def test_page_structure() -> None:
     surf = [d for d in fig.data if d.type == "surface"]
     assert np.stack([surf[0].x, surf[0].y, surf[0].z], -1) == pytest.approx(
         tube_surface(PIPE.centerline, PIPE.radius))
+    hit = _episode(_reach(), np.r_[np.full(30, 0.04), np.zeros(10)])  # contact at step 30
+    contact = [d for d in episode_figure_html(hit, PIPE).data if d.name.startswith("arm at")]
+    assert contact[0].name == "arm at contact (step 30)"
+    assert np.stack([contact[0].x, contact[0].y, contact[0].z], 1) == pytest.approx(
+        hit.joints[30])
     mesh = episode_figure_html(REACH, CUBE)
     m = [d for d in mesh.data if d.type == "mesh3d"]
     assert np.stack([m[0].i, m[0].j, m[0].k], 1).tolist() == CUBE.faces.tolist()
@@ -373,6 +389,7 @@ def test_page_in_a_headless_browser(tmp_path: Path) -> None:
                    "transition: {duration: 0}, mode: 'immediate'}).then(() => true)")
         b.evaluate(_FRAME)
         first = _arm_pixels(b.screenshot())
+        label = b.evaluate("document.querySelector('.slider-group text').textContent")
         errors, requests = list(b.errors), list(b.requests)
     assert errors == []
     assert requests and all(u.startswith(("file:", "data:", "blob:")) for u in requests)
@@ -381,3 +398,4 @@ def test_page_in_a_headless_browser(tmp_path: Path) -> None:
     assert first.sum() > 200
     moved = np.abs(np.argwhere(first).mean(0) - np.argwhere(shown).mean(0)).max()
     assert moved > 20, "the arm did not move to step 0"
+    assert label == "control step 0"  # the slider follows the animation
