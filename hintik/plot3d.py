@@ -255,7 +255,7 @@ def _view(points: np.ndarray, base: np.ndarray) -> tuple[float, float]:
     x = points - points.mean(0)
     n = np.linalg.svd(x, full_matrices=False)[2][-1]
     elev = float(np.clip(np.degrees(np.arcsin(min(1.0, abs(float(n[2]))))), 20.0, 60.0))
-    w, v = np.linalg.eigh(x[:, :2].T @ x[:, :2])
+    _, v = np.linalg.eigh(x[:, :2].T @ x[:, :2])
     side = np.array([-v[1, -1], v[0, -1]])  # normal to the main horizontal direction
     toward = base[:2] - points[:, :2].mean(0)
     side = -side if side @ toward < 0 else side
