@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
-from hintik.errors import HintikError, OutputError
+from hintik.errors import ConfigError, HintikError, OutputError
 from hintik.example32 import PAPER_CASES, PAPER_OUTPUTS
 from hintik.geometry import closest_points
 
@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from hintik.space import Space
 
 __all__ = [
+    "check_image_type",
     "plot_episode",
     "draw_episode",
     "draw_joint_profiles",
@@ -214,6 +215,22 @@ def _save(fig: Any, path: str | Path) -> Path:
     finally:
         _plt().close(fig)
     return p
+
+
+def check_image_type(path: str | Path, label: str = "") -> None:
+    """Raise if a figure cannot be written to ``path``: no matplotlib
+    (:class:`~hintik.errors.ConfigError`), or a suffix matplotlib writes no image of
+    (:class:`~hintik.errors.OutputError`); ``label`` (a flag) starts the message."""
+    try:
+        from matplotlib.backend_bases import FigureCanvasBase
+    except ImportError:
+        raise ConfigError(f"{label or 'figures'} need{'s' if label else ''} matplotlib: "
+                          "pip install 'hintik[plot]'") from None
+    kinds = FigureCanvasBase.get_supported_filetypes()
+    ext = Path(path).suffix.lower().lstrip(".")
+    if ext and ext not in kinds:
+        where = f"{label} {path}" if label else str(path)
+        raise OutputError(f"{where}: unknown image type {ext!r}; use one of: png, pdf, svg")
 
 
 def plot_episode(ep: Episode, space: Space, path: str | Path, *, title: str | None = None) -> Path:

@@ -37,6 +37,7 @@ from hintik.plot import (
     _fill,
     _plt,
     _save,
+    check_image_type,
     contact_point,
     episode_title,
     first_contact,
@@ -48,6 +49,7 @@ if TYPE_CHECKING:
     from hintik.result import Episode
 
 __all__ = [
+    "html_available",
     "plot_episode_3d",
     "draw_episode_3d",
     "figure_3d",
@@ -377,22 +379,17 @@ def plot_episode_3d(ep: Episode, space: Any, path: str | Path, *,
     Raises :class:`OutputError` for an unknown image type or a file that cannot be
     written, :class:`HintikError` without matplotlib.
     """
-    _image_type(path)
+    check_image_type(path)
     fig, _ = figure_3d(ep, space, title=title)
     return _save(fig, path)
 
 
-def _image_type(path: str | Path) -> None:
-    """Raise :class:`OutputError` if matplotlib writes no image of ``path``'s suffix."""
-    from matplotlib.backend_bases import FigureCanvasBase
-
-    kinds = FigureCanvasBase.get_supported_filetypes()
-    ext = Path(path).suffix.lower().lstrip(".")
-    if ext and ext not in kinds:
-        raise OutputError(f"{path}: unknown image type {ext!r}; use one of: png, pdf, svg")
-
-
 # ---------------------------------------------------------------- plotly
+def html_available() -> None:
+    """Raise one clear line if interactive pages cannot be written (no plotly)."""
+    _go()
+
+
 def _go() -> Any:
     try:
         import plotly.graph_objects as go

@@ -399,3 +399,20 @@ def test_page_in_a_headless_browser(tmp_path: Path) -> None:
     moved = np.abs(np.argwhere(first).mean(0) - np.argwhere(shown).mean(0)).max()
     assert moved > 20, "the arm did not move to step 0"
     assert label == "control step 0"  # the slider follows the animation
+
+
+def test_hintik_run_draws_a_spatial_run_in_3d_and_writes_the_page(tmp_path: Path, capsys) -> None:
+    """``hintik run snake PIPE --plot --html``: the 3-D figure (not the planar one) and the
+    page, from the pipe's suggested start pose; a bad suffix is refused before the run."""
+    from hintik.cli import main
+
+    png, page = tmp_path / "s.png", tmp_path / "s.html"
+    assert main(["run", "snake", "pipe_bend30", "--max-steps", "20", "--plot", str(png),
+                 "--html", str(page)]) == 0
+    text = page.read_text()
+    assert png.stat().st_size > 20_000 and "control step" in text
+    assert text.count("\"traces\":[") >= 10  # a frame per recorded step (21 here)
+    capsys.readouterr()
+    assert main(["run", "snake", "pipe_bend30", "--plot", str(tmp_path / "s.xyz")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--plot" in err and "unknown image type 'xyz'" in err and len(err.splitlines()) == 1

@@ -15,12 +15,13 @@ from hintik import loop
 from hintik.arm import Arm
 from hintik.cli.common import option_help, suggested_theta0, theta0, with_flags
 from hintik.controllers import CONTROLLERS, make_controller
-from hintik.errors import ConfigError, OutputError, PoseError, SpaceError, short_list, shown
+from hintik.errors import OutputError, PoseError, short_list
 from hintik.geometry import segment_distance
 from hintik.hints import HINTS, make_hint
 from hintik.machine import check_device
 from hintik.planner import PLANNERS, PlannerConfig
-from hintik.plot import plot_episode, plot_hints
+from hintik.plot import check_image_type, plot_episode, plot_hints
+from hintik.plot3d import html_available, plot_episode_3d, write_html
 from hintik.sensor import SensorConfig
 from hintik.space import Space
 from hintik.spaces.pipe import Pipe
@@ -130,18 +131,6 @@ def _writable(path: str | None, what: str, suffix: str | None = None) -> Path | 
     return p
 
 
-def _plot_format(path: str) -> None:
-    """Raise if ``--plot`` cannot be honoured: no matplotlib, or an unknown file type."""
-    try:
-        from matplotlib.backend_bases import FigureCanvasBase
-    except ImportError:
-        raise ConfigError("--plot needs matplotlib: pip install 'hintik[plot]'") from None
-    kinds = FigureCanvasBase.get_supported_filetypes()
-    ext = Path(path).suffix.lower().lstrip(".")
-    if ext and ext not in kinds:
-        raise OutputError(f"--plot {path}: unknown image type {ext!r}; use one of: png, pdf, svg")
-
-
 def _seed(text: str) -> int:
     """``--seed``: an integer that fits torch's 64-bit seeds."""
     try:
@@ -201,26 +190,31 @@ def _summary_line(s: dict) -> str:
 def _cmd_run(a: argparse.Namespace) -> int:
     # the cheap checks first, and every check before the run
     cfg = _config(a)
-    for fig in (a.plot, a.plot_hints):
+    for fig, flag in ((a.plot, "--plot"), (a.plot_hints, "--plot-hints")):
         if fig is not None:
-            _plot_format(fig)
+            check_image_type(fig, flag)
+    if a.html is not None:
+        html_available()
     check_device(a.device)
     arm = Arm(a.robot, end_link=a.end_link)
     space = Space.load(a.space)
-    if a.plot is not None and not isinstance(space, Space):
-        raise SpaceError(f"{shown(a.space)}: --plot draws planar spaces; this is a "
-                         f"{space.kind}")
     th = _theta0(a.theta0, arm, space, a.space)
     out = _writable(a.out, "--out", ".npz")
     plot = _writable(a.plot, "--plot")
     hints_plot = _writable(a.plot_hints, "--plot-hints")
+    html = _writable(a.html, "--html")
     # looked up at the call, so that a test can replace hintik.loop.simulate
     r = loop.simulate(arm, space, np.asarray(th), cfg, device=a.device)
     ep = r.episode(0)
     if out is not None:
         ep.to_npz(out)
-    if plot is not None:
-        plot_episode(ep, space, plot)
+    if plot is not None:  # a planar arm in a planar space: the paper's figure; else 3-D
+        if isinstance(space, Space) and arm.is_planar:
+            plot_episode(ep, space, plot)
+        else:
+            plot_episode_3d(ep, space, plot)
+    if html is not None:
+        write_html(ep, space, html)
     if hints_plot is not None:
         plot_hints(ep, hints_plot)
     s = ep.summary()
@@ -268,7 +262,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--device", default="cpu",
                    help="torch device of the rollout: cpu (default), cuda, cuda:N")
     r.add_argument("--out", help="write the result .npz here")
-    r.add_argument("--plot", help="write a figure (PNG) here")
+    r.add_argument("--plot", help="write a figure (PNG, PDF, SVG by suffix) here: the paper's "
+                   "for a planar arm in a planar space, else the 3-D one")
+    r.add_argument("--html", help="write a self-contained interactive 3-D page here (plotly: "
+                   "the space, the arm over time with a slider, the planned path)")
     r.add_argument("--plot-hints", help="write the hint generator's profiles theta_h (PNG) here")
     r.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
     r.set_defaults(func=_cmd_run)
