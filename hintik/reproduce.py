@@ -32,7 +32,8 @@ from hintik.example32 import PAPER_CASES, PAPER_OUTPUTS, run_example32
 from hintik.loop import simulate
 from hintik.planner import PlannerConfig
 from hintik.plot import episode_title, plot_episode, plot_example32
-from hintik.scenarios import PAPER_SCENARIOS, Scenario
+from hintik.plot3d import plot_episode_3d
+from hintik.scenarios import PAPER_SCENARIOS, SPATIAL_SCENARIOS, Scenario
 from hintik.space import Space
 from hintik.spaces.pipe import Pipe
 
@@ -112,6 +113,27 @@ def _run_scenario(key: str, sc: Scenario, out: Path, max_steps: int | None) -> d
     return entry
 
 
+def _run_spatial(key: str, sc: Scenario, out: Path, max_steps: int | None) -> dict[str, Any]:
+    """A 3-D scenario: the default controller and, beside it, ``pinv`` (no hint, no
+    redundancy resolution), their 3-D figures, their metrics."""
+    arm = Arm(sc.robot)
+    space = Space.load(sc.space)
+    th0 = np.radians(sc.theta0_deg or space.start_poses[sc.robot])
+    entry: dict[str, Any] = {}
+    for variant, cfg in (("default", RunConfig()), ("pinv", RunConfig(controller="pinv"))):
+        if max_steps is not None:
+            cfg = replace(cfg, max_steps=max_steps)
+        ep = simulate(arm, space, th0, cfg).episode(0)
+        png = out / (f"{key}.png" if variant == "default" else f"{key}_{variant}.png")
+        plot_episode_3d(ep, space, png, title=episode_title(
+            ep, space, f"{key}: {sc.robot} in the round pipe {sc.space}, {cfg.controller}"))
+        if variant == "default":
+            entry.update(_scenario_metrics(ep))
+        else:
+            entry[variant] = _scenario_metrics(ep)
+    return entry
+
+
 def _example32_summary(quick: bool, out: Path) -> dict[str, Any]:
     ex = run_example32(epochs=150, n_samples=1000) if quick else run_example32()
     plot_example32(ex, out / "example32.png")
@@ -163,7 +185,8 @@ def reproduce(
     except OSError as exc:
         raise OutputError(f"{out}: cannot create folder ({exc.strerror})") from None
     err = sys.stderr if stream is None else stream
-    items: list[tuple[str, Scenario | None]] = [*PAPER_SCENARIOS.items(), ("example32", None)]
+    items: list[tuple[str, Scenario | None]] = [*PAPER_SCENARIOS.items(), ("example32", None),
+                                                *SPATIAL_SCENARIOS.items()]
     say = _progress(len(items), progress, err)
     summary: dict[str, Any] = {}
     for n, (key, sc) in enumerate(items, 1):
@@ -174,6 +197,8 @@ def reproduce(
         t0 = time.perf_counter()
         if sc is None:
             summary[key] = _example32_summary(quick, out)
+        elif key in SPATIAL_SCENARIOS:
+            summary[key] = _run_spatial(key, sc, out, max_steps)
         else:
             summary[key] = _run_scenario(key, sc, out, max_steps)
         done = _outcome(key, summary[key])
@@ -190,6 +215,8 @@ def _outcome(key: str, entry: dict[str, Any]) -> str:
     if key == "example32":
         (x1, y1), (x2, y2) = entry["case1"]["output"], entry["case2"]["output"]
         return f"case 1 ({x1:.3f}, {y1:.3f}), case 2 ({x2:.3f}, {y2:.3f})"
+    if "pinv" in entry:
+        return f"default {_status(entry)}, pinv {_status(entry['pinv'])}"
     aw = entry["as_written"]
     return f"default {_status(entry)}, as written {_status(aw)}"
 
@@ -219,6 +246,14 @@ def _table_rows(summary: dict[str, Any]) -> list[tuple[str, ...]]:
                 "collided" if e.get("collided") else "collision-free",
                 PAPER_RESULTS[key],
             ))
+    for key in SPATIAL_SCENARIOS:
+        if key not in summary:
+            continue
+        for run, e in (("default", summary[key]), ("pinv", summary[key].get("pinv"))):
+            rows.append((key, run, _status(e), _num(e.get("depth_m"), ".2f"),
+                         _num(e.get("min_clearance_m"), ".0f", 1e3),
+                         "collided" if e.get("collided") else "collision-free",
+                         "not in the paper (3-D)"))
     ex: dict[str, Any] = summary.get("example32") or {}
     for c in (1, 2) if ex else ():
         case = ex[f"case{c}"]
@@ -248,7 +283,9 @@ def format_table(summary: dict[str, Any]) -> str:
     lines += [
         f"default = {_default_name(RunConfig())}; as written = {AS_WRITTEN}.",
         "paper: Figs. 8-10 show collision-free runs and give no depth or clearance (n/a);",
-        "example 3.2's outputs are those of section 3.2 for z = 31.25.",
+        "example 3.2's outputs are those of section 3.2 for z = 31.25;",
+        "snake_*: the 32-joint snake in out-of-plane bends of round pipes (3-D, not in the "
+        "paper), beside pinv.",
     ]
     return "\n".join(lines)
 

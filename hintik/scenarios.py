@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 from hintik.space import bundled_spaces
 
-__all__ = ["START_POSES", "SUITE_ROBOTS", "PAPER_SCENARIOS", "Scenario", "suite"]
+__all__ = ["START_POSES", "SUITE_ROBOTS", "PAPER_SCENARIOS", "SPATIAL_SCENARIOS", "Scenario",
+           "suite"]
 
 START_POSES: dict[str, list[float]] = {
     "planar3": [165.0, -153.0, -11.0],
@@ -34,6 +35,15 @@ PAPER_SCENARIOS = {
     "fig8": Scenario("fig8", "planar3", "space1", tuple(START_POSES["planar3"])),
     "fig9": Scenario("fig9", "planar3", "space2", tuple(START_POSES["planar3"])),
     "fig10": Scenario("fig10", "planar4", "space3", tuple(START_POSES["planar4"])),
+}
+
+
+#: 3-D scenarios, not in the paper: the snake in out-of-plane bends of round pipes, from
+#: each pipe's suggested start pose (``theta0_deg`` empty: the space file's)
+SPATIAL_SCENARIOS = {
+    "snake_up45": Scenario("snake_up45", "snake", "pipe_up45", ()),
+    "snake_sbend3d": Scenario("snake_sbend3d", "snake", "pipe_sbend3d", ()),
+    "snake_helix": Scenario("snake_helix", "snake", "pipe_helix", ()),
 }
 
 

@@ -81,16 +81,19 @@ def test_reproduce_reports_progress_and_prints_the_table(
     log = io.StringIO()
     summary = rep.reproduce(tmp_path, quick=True, stream=log, max_steps=3)
     lines = log.getvalue().splitlines()
-    assert len(lines) == 8  # a line as each of the 4 scenarios starts and ends
-    for n, key in enumerate(("fig8", "fig9", "fig10", "example32")):
-        assert lines[2 * n].startswith(f"[{n + 1}/4] {key}: ") and lines[2 * n].endswith("...")
-        assert lines[2 * n + 1].startswith(f"[{n + 1}/4] {key}: done in ")
+    keys = ("fig8", "fig9", "fig10", "example32", "snake_up45", "snake_sbend3d", "snake_helix")
+    assert len(lines) == 2 * len(keys)  # a line as each scenario starts and ends
+    for n, key in enumerate(keys):
+        assert lines[2 * n].startswith(f"[{n + 1}/7] {key}: ") and lines[2 * n].endswith("...")
+        assert lines[2 * n + 1].startswith(f"[{n + 1}/7] {key}: done in ")
     assert "default max_steps, as written max_steps" in lines[1]
+    assert "default max_steps, pinv max_steps" in lines[9]
     out = capsys.readouterr().out
     assert out.strip() == rep.format_table(summary)
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
     assert summary["fig8"]["steps"] == 3 and summary["fig10"]["as_written"]["steps"] == 3
-    for name in ("fig8", "fig8_as_written", "fig10_as_written", "example32"):
+    for name in ("fig8", "fig8_as_written", "fig10_as_written", "example32", "snake_up45",
+                 "snake_helix_pinv"):
         assert (tmp_path / f"{name}.png").exists()
 
 
@@ -99,4 +102,4 @@ def test_reproduce_without_the_table(
 ) -> None:
     rep.reproduce(tmp_path, quick=True, table=False, max_steps=1)
     out, err = capsys.readouterr()
-    assert out == "" and err.count("\n") == 8
+    assert out == "" and err.count("\n") == 14
