@@ -19,9 +19,11 @@ import numpy as np
 import pytest
 import torch
 
+import hintik
 from hintik import Arm
 from hintik.cli import main
 from hintik.errors import RobotError
+from hintik.sensor import SensorConfig
 
 pin = pytest.importorskip("pinocchio")
 
@@ -196,3 +198,28 @@ def test_vendor_urdf_runs_from_the_command_line(capsys: pytest.CaptureFixture[st
     out, err = capsys.readouterr()
     assert rc == 0, err
     assert '"robot": "ur5"' in out.strip().splitlines()[-1]
+
+
+def test_the_panda_reaches_into_a_pipe_at_its_tool_without_touching_it() -> None:
+    """Issue 14's vendor target: the unedited Panda to its TCP, its tool's z axis along a
+    12 cm pipe with a 30 deg bend placed just in front of it, the sensor looking along z.
+    The default controller goes in, touches nothing and stops with a reason; ``pinv``
+    (the same plan, no hint) collides, so the pipe is not trivially wide."""
+    arm = Arm(_robots() / "panda_description/urdf/panda.urdf", end_link="panda_hand_tcp")
+    q = np.radians([109.4, 55.4, -113.1, -143.5, 161.6, 141.3, -45.9])
+    T = arm.transforms(torch.tensor(q)[None])[0, -1].numpy()
+    u = T[:3, 2]  # the tool's axis
+    mouth = T[:3, 3] + 0.03 * u
+    down = np.cross(np.cross(u, [0.0, 0.0, 1.0]), u)
+    bend = mouth + 0.25 * u
+    tube = hintik.pipe([mouth, bend, bend + 0.4 * (math.cos(0.52) * u + math.sin(0.52) * down)],
+                       0.12, name="at_the_tool")
+    sensor = SensorConfig(axis="z")
+    ours = hintik.simulate(arm, tube, q, hintik.RunConfig(max_steps=600, sensor=sensor))
+    ep = ours.episode(0)
+    assert ep.status == "blocked" and ep.reason and not ep.metrics.collided
+    assert ep.metrics.min_clearance > 0.01 and ep.metrics.depth > 0.1
+    assert ep.metrics.tracking_max <= 1e-3 and ep.metrics.max_joint_step <= math.radians(2) + 1e-12
+    base = hintik.simulate(arm, tube, q, hintik.RunConfig(controller="pinv", max_steps=600,
+                                                          sensor=sensor))
+    assert base.status == ["collided"]
