@@ -125,6 +125,7 @@ class Distance(Controller):
     name = "distance"
     needs_walls = True
     per_episode = ("theta0",)
+    world: World  #: the spaces (set by :meth:`reset`; it cheats)
 
     def keep(self, index: torch.Tensor) -> None:
         super().keep(index)
