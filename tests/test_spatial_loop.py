@@ -1,0 +1,68 @@
+"""Spatial arms in the closed loop, in the bundled round pipes (issue 14's targets).
+
+The evaluation is the simulator's certified check against the analytic pipe; the
+reference is what the same plan gives without the hint (``pinv``, which collides).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import hintik
+from hintik.errors import ConfigError
+from hintik.loop import RunConfig, simulate
+from hintik.space import Space, bundled_spaces
+
+PIPES = [n for n in bundled_spaces() if n.startswith("pipe_")]
+
+
+def _batch(robot: str) -> tuple[list, np.ndarray]:
+    spaces = [Space.load(n) for n in PIPES]
+    return spaces, np.radians([s.start_poses[robot] for s in spaces])
+
+
+def _check(r, tol_m: float = 1e-3) -> None:
+    for b in range(len(r.status)):
+        ep = r.episode(b)
+        assert not ep.metrics.collided, (ep.space, ep.status)
+        assert ep.status in ("blocked", "reached", "max_steps") and ep.metrics.depth > 0.1
+        assert ep.metrics.tracking_max <= tol_m
+        assert ep.metrics.max_joint_step <= math.radians(2.0) + 1e-12
+
+
+def test_the_snake_with_the_hint_touches_no_bundled_pipe_where_pinv_does() -> None:
+    arm = hintik.Arm("snake")
+    spaces, th = _batch("snake")
+    ours = simulate(arm, spaces, th, RunConfig(controller="hint-pinv", max_steps=250))
+    _check(ours)
+    base = simulate(arm, spaces, th, RunConfig(controller="pinv", max_steps=250))
+    assert base.status.count("collided") >= len(spaces) // 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["snake", "spatial7"])
+def test_the_default_controller_in_every_bundled_pipe(robot: str) -> None:
+    arm = hintik.Arm(robot)
+    spaces, th = _batch(robot)
+    _check(simulate(arm, spaces, th, RunConfig(max_steps=1500)))
+
+
+def test_a_planar_hint_for_a_spatial_arm_is_one_clear_error() -> None:
+    with pytest.raises(ConfigError, match="'fuzzy-paper' is planar .* use the 'path' hint"):
+        hintik.OnlineIK(hintik.Arm("spatial7"), RunConfig(hint="fuzzy-paper"))
+
+
+def test_a_spatial_batch_runs_each_episode_as_alone() -> None:
+    arm = hintik.Arm("snake")
+    spaces, th = _batch("snake")
+    pick = [0, 3, 6]
+    cfg = RunConfig(controller="hint-pinv", max_steps=120)
+    both = simulate(arm, [spaces[i] for i in pick], th[pick], cfg)
+    for k, i in enumerate(pick):
+        one = simulate(arm, spaces[i], th[i], cfg).episode(0)
+        ep = both.episode(k)
+        assert ep.status == one.status
+        np.testing.assert_allclose(ep.theta, one.theta, rtol=0, atol=1e-10)
