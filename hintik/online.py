@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import torch
@@ -108,7 +108,7 @@ def measured_scan(config: Any, ranges: torch.Tensor, origin: torch.Tensor,
             (:meth:`OnlineIK.sensor_pose`).
     """
     dt, dev = origin.dtype, origin.device
-    gy = torch.tensor(config.elevation, dtype=dt, device=dev)
+    gy = config.gamma_y.to(dtype=dt, device=dev)
     gz = config.gamma_z.to(dtype=dt, device=dev)
     local = scan_directions(gy, gz)
     if tuple(ranges.shape[1:]) != tuple(local.shape[:2]):
@@ -157,7 +157,7 @@ class Setup:
                 max_step=cfg.max_joint_step, tol=cfg.tracking_tol, lower=lo, upper=hi,
                 cone_margin=cfg.cone_margin if ctrl.guarded else None,
                 seen_clearance=(cfg.sensor.max_range * cfg.sensor.step if cfg.scan_memory
-                                else None))
+                                else None), planar=arm.is_planar)
         else:
             guard = Guard.unguarded()
         return cls(
@@ -284,7 +284,8 @@ def plan_stage(fx: Setup, robot: RobotState, scan: Scan, index: torch.Tensor,
     robot.window.invalidate()  # the path changes
     robot.remember(scan, index)
     sub = robot.path.rows(index)
-    head = sensor.heading(scan, robot.kin.rotation[index], preferred=sub.current_dir,
+    head = sensor.heading(scan, sensor.config.frame(robot.kin.rotation[index]),
+                          preferred=sub.current_dir,
                           needed=fx.needed)
     every = torch.ones_like(index, dtype=torch.bool)
     sub, fail_s, sharp_s = plan_segment(sub, fx.planner, head, scan, robot.diameter[index],
@@ -425,7 +426,9 @@ def _psi_ratio(fx: Setup, robot: RobotState, prop: Proposal, win: Path) -> torch
     seg_dir = win.dirs.gather(1, pr.seg.reshape(B, n, -1)[..., -1:].expand(B, n, 3))
     v = jc[:, 1:] - jc[:, :-1]
     cosang = (v * seg_dir).sum(-1) / torch.linalg.vector_norm(v, dim=-1).clamp_min(1e-12)
-    return torch.where(ins_c, torch.arccos(cosang.clamp(-1, 1)) / robot.psi_max, math.nan)
+    # a link of no length (two joints at one point: a spatial wrist) has no cone
+    has_cone = ins_c & (fx.link_lengths > 1e-12)
+    return torch.where(has_cone, torch.arccos(cosang.clamp(-1, 1)) / robot.psi_max, math.nan)
 
 
 def _select_kin(mask: torch.Tensor, a: Kinematics, b: Kinematics) -> Kinematics:
@@ -446,13 +449,26 @@ def _components(
     ctrl = controller or make_controller(cfg.controller, **cfg.controller_options)
     hintgen = None
     if ctrl.uses_hint:
-        if not arm.is_planar:
-            raise ConfigError(
-                f"controller {ctrl.name!r} uses hints, which need a planar arm; "
-                f"{arm.name} is spatial"
-            )
-        hintgen = hint or make_hint(cfg.hint, **cfg.hint_options)
+        hintgen = hint or _hint_for(arm, cfg.hint, cfg.hint_options)
     return ctrl, hintgen
+
+
+#: the hint generators that work for any serial chain (they take the arm)
+SPATIAL_HINTS = ("path3d",)
+
+
+def _hint_for(arm: Arm, name: str, options: dict[str, Any]) -> HintGenerator:
+    """The hint generator ``name`` for ``arm``: for a spatial arm, ``path`` is its 3-D
+    form ``path3d``; the fuzzy hints are planar (Tables 1-3 are angles in the plane)."""
+    if name in SPATIAL_HINTS:
+        return make_hint(name, arm=arm, **options)
+    if arm.is_planar:
+        return make_hint(name, **options)
+    if name == "path":
+        return make_hint("path3d", arm=arm, **options)
+    raise ConfigError(f"hint generator {name!r} is planar (its rules are angles in the "
+                      f"plane) and {arm.name} is spatial: use the 'path' hint (its 3-D form "
+                      "for any serial chain)")
 
 
 
@@ -489,7 +505,8 @@ class OnlineIK:
                  controller: Controller | None = None,
                  hint: HintGenerator | None = None) -> None:
         self.arm = arm
-        self.config = config or RunConfig()
+        cfg = config or RunConfig()
+        self.config = replace(cfg, sensor=cfg.sensor.for_arm(arm.is_planar))
         self.controller, self.hints = _components(arm, self.config, controller, hint)
         self._heading = ExploringSensor(self.config.sensor)  # its bisector only
         self._fx: Setup | None = None
@@ -512,14 +529,20 @@ class OnlineIK:
         """Every episode has ended."""
         return not bool(self.state.active.any())
 
-    def sensor_pose(self, theta: torch.Tensor | None = None, rows: torch.Tensor | None = None
+    def sensor_pose(self, theta: torch.Tensor | None = None, rows: torch.Tensor | None = None,
+                    *, kinematics: Kinematics | None = None
                     ) -> tuple[torch.Tensor, torch.Tensor]:
         """The sensor's origin ``(B, 3)`` [m] and orientation ``(B, 3, 3)`` (the end link's
-        frame), at ``theta`` or at the current state (its episodes ``rows``)."""
-        kin = self.arm.kinematics(theta) if theta is not None else self.state.kin
+        frame turned to ``config.sensor.axis``), at ``theta`` (or its ``kinematics``) or at
+        the current state; ``rows``: those episodes only."""
+        if kinematics is not None:
+            kin = kinematics
+        else:
+            kin = self.arm.kinematics(theta) if theta is not None else self.state.kin
+        frame = self.config.sensor.frame
         if rows is not None:
-            return kin.ee[rows], kin.rotation[rows]
-        return kin.ee, kin.rotation
+            return kin.ee[rows], frame(kin.rotation[rows])
+        return kin.ee, frame(kin.rotation)
 
     def scan_wanted(self) -> torch.Tensor:
         """``(B,)`` bool: the episodes that need a scan before their next :meth:`step`."""
@@ -614,10 +637,11 @@ def _start(
     cfg, dev = fx.config, th.device
     B, n = th.shape
     zeros = torch.zeros(B, dtype=torch.long, device=dev)
-    head = sensor.heading(scan, kin.rotation, needed=fx.needed)
+    frame = sensor.config.frame(kin.rotation)  # the sensor's X_s is eq. (4)'s X_e
+    head = sensor.heading(scan, frame, needed=fx.needed)
     path, fail = append_segment(new_path(B, cfg.planner.max_segments, kin.ee), cfg.planner,
                                 head, scan, diam, torch.ones(B, dtype=torch.bool, device=dev))
-    xe = kin.rotation[:, :, 0]
+    xe = frame[:, :, 0]
     nan_n = torch.full((B, n), math.nan, dtype=th.dtype, device=dev)
     robot = RobotState(
         theta=th, kin=kin, path=path,

@@ -128,8 +128,8 @@ class Space:
     extra: dict[str, Any] = field(default_factory=dict)
     start_poses: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
-    #: a planar space (walls); the 3-D kinds (:class:`hintik.spaces.pipe.Pipe`,
-    #: :class:`hintik.spaces.mesh.Mesh`) have ``is_pipe = True``
+    #: a planar space (walls); a :class:`hintik.spaces.pipe.Pipe` has ``is_pipe = True``
+    #: (``kind`` tells the three kinds apart: planar, pipe, mesh)
     is_pipe: ClassVar[bool] = False
     kind: ClassVar[str] = "planar"
     #: how a refusal names the kind
@@ -190,7 +190,7 @@ class Space:
         """Load a space file, or a bundled space by name (``"bend45"``).
 
         A round pipe's file (a ``pipe`` key) gives a :class:`Pipe`, a mesh's (a ``mesh``
-        key, its file relative to the JSON's folder) a :class:`Mesh` (both ``is_pipe``).
+        key, its file relative to the JSON's folder) a :class:`Mesh` (``kind == "mesh"``).
         """
         p = resolve_space(path)
         where = shown(p)

@@ -6,8 +6,9 @@ start poses for planar3 and planar4, ours for planar5), its first leg runs along
 that start pose (``start_poses``, [deg]) for its robot.
 
 The round pipes (``pipe_*``, issue 13) have their mouths in front of spatial7
-(base at the origin, reach 1.32 m) at ``PIPE_MOUTH``, their first leg along +x;
-they suggest no start pose yet (spatial arms in pipes are the next issue's work).
+(base at the origin, reach 1.32 m) and the snake (mounted 0.4 m before it) at
+``PIPE_MOUTH``, their first leg along +x; their start poses for the spatial arms
+are computed by ``scripts/pipe_start_poses.py`` and kept when the pipes are rewritten.
 The mesh duct (``mesh_duct``: a JSON file and its binary STL) is
 :func:`hintik.spaces.mesh.mesh_from_pipe` around a pipe with the same mouth and a
 round 90 deg bend, its bulkhead a disc of 2 m about the mouth (wider than spatial7
@@ -19,6 +20,7 @@ can reach around) and its far end closed. Run:
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -27,9 +29,9 @@ import trimesh
 
 from hintik.arm import Arm
 from hintik.scenarios import START_POSES
-from hintik.space import tube, turtle_centerline
+from hintik.space import Space, tube, turtle_centerline
 from hintik.spaces.mesh import mesh_from_pipe
-from hintik.spaces.pipe import pipe, pipe_from_turns
+from hintik.spaces.pipe import Pipe, pipe, pipe_from_turns
 
 OUT = Path(__file__).resolve().parent.parent / "hintik" / "data" / "spaces"
 
@@ -77,12 +79,24 @@ PIPES = {
 }
 
 
-def write_pipes() -> None:
-    """The round pipes, and the issue's example elbow as it is written there."""
-    for name, (moves, d) in PIPES.items():
-        pipe_from_turns(PIPE_MOUTH, moves, d, name=name).save(OUT / f"{name}.json")
-    elbow = pipe([[0.65, 0, 0], [1.0, 0, 0], [1.6, 0, 1.04]], 0.25, name="pipe_elbow")
-    elbow.save(OUT / "pipe_elbow.json")
+def pipe_start_poses() -> dict[str, dict[str, tuple[float, ...]]]:
+    """The start poses the bundled pipes' files suggest now, by pipe name
+    (``scripts/pipe_start_poses.py`` computes them; rewriting the pipes keeps them)."""
+    out = {}
+    for f in OUT.glob("pipe_*.json"):
+        sp = Space.load(f)
+        if isinstance(sp, Pipe) and sp.start_poses:
+            out[sp.name] = sp.start_poses
+    return out
+
+
+def write_pipes(poses: dict[str, dict[str, tuple[float, ...]]]) -> None:
+    """The round pipes, and the issue's example elbow as it is written there, each with
+    its start poses from ``poses`` (by name)."""
+    pipes = [pipe_from_turns(PIPE_MOUTH, moves, d, name=name) for name, (moves, d) in PIPES.items()]
+    pipes.append(pipe([[0.65, 0, 0], [1.0, 0, 0], [1.6, 0, 1.04]], 0.25, name="pipe_elbow"))
+    for sp in pipes:
+        replace(sp, start_poses=poses.get(sp.name, {})).save(OUT / f"{sp.name}.json")
 
 
 #: the mesh duct: 0.4 m straight, a 90 deg left bend of radius 0.3 m in six 15 deg
@@ -92,10 +106,12 @@ DUCT = ([("z", 0.0, 0.4), ("z", 7.5, _CHORD)] + [("z", 15.0, _CHORD)] * 5
         + [("z", 7.5, 1.2)])
 
 
-def write_meshes() -> None:
-    """The mesh duct: its JSON file and the binary STL it names (float32 vertices)."""
+def write_meshes(poses: dict[str, dict[str, tuple[float, ...]]]) -> None:
+    """The mesh duct: its JSON file and the binary STL it names (float32 vertices). Its
+    mouth and first 0.4 m are pipe_bend90's, and so are its start poses."""
     duct = mesh_from_pipe(pipe_from_turns(PIPE_MOUTH, DUCT, 0.25), sections=32,
                           bulkhead=2.0, cap_end=True, name="mesh_duct")
+    duct = replace(duct, start_poses=poses.get("pipe_bend90", {}))
     trimesh.Trimesh(duct.vertices, duct.faces, process=False).export(OUT / "mesh_duct.stl")
     (OUT / "mesh_duct.json").write_text(json.dumps(duct.to_dict("mesh_duct.stl"), indent=1)
                                         + "\n")
@@ -109,6 +125,7 @@ def mouth(robot: str) -> np.ndarray:
 
 def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
+    poses = pipe_start_poses()
     for f in OUT.glob("*.json"):
         f.unlink()
     for robot in ("planar3", "planar4", "planar5"):
@@ -132,8 +149,8 @@ def main() -> None:
             start_poses={robot: START_POSES[robot]},
         )
         sp.save(OUT / f"{name}.json")
-    write_pipes()
-    write_meshes()
+    write_pipes(poses)
+    write_meshes(poses)
     print(json.dumps({"written": len(list(OUT.glob("*.json"))), "dir": str(OUT)}))
 
 

@@ -27,6 +27,7 @@ import trimesh
 from trimesh.ray.ray_triangle import RayMeshIntersector
 
 from hintik import cli
+from hintik.arm import Arm
 from hintik.errors import SpaceError
 from hintik.geometry import segment_distance
 from hintik.space import Space, bundled_spaces
@@ -456,7 +457,7 @@ def test_degenerate_triangles_are_dropped_and_paths_resolve(tmp_path: Path,
     m = Space.load(p)
     assert isinstance(m, Mesh) and m.source == "duct.obj"
     assert m.triangles.tolist() == [[[0, 0, 0], [1, 0, 0], [0, 1, 0]]]
-    assert m.name == "t" and m.diameter == 0.25 and m.kind == "mesh" and m.is_pipe
+    assert m.name == "t" and m.diameter == 0.25 and m.kind == "mesh" and not m.is_pipe
     absolute = Space.from_dict({**GOOD, "mesh": str(tmp_path / "sub" / "duct.obj")})
     assert isinstance(absolute, Mesh) and np.array_equal(absolute.triangles, m.triangles)
     with pytest.raises(SpaceError, match="no such file"):
@@ -518,6 +519,11 @@ def test_bundled_duct_is_a_sealed_duct() -> None:
     rr = world_of([duct] * 3).cast(_t(inside), _t(_unit(rng, 3, 300)))
     assert bool((rr < 2.5).all())
     assert duct.depth_along(np.array([1.3, 1.0, 0.6])) > 1.0
+    # its start poses (pipe_bend90's: the same mouth and first leg) clear the walls
+    assert {"snake", "spatial7"} <= set(duct.start_poses)
+    for robot, pose in duct.start_poses.items():
+        pts = Arm(robot).fk(torch.tensor(np.radians(pose), dtype=F64)[None])
+        assert float(world.clearance(pts)[0]) >= 0.025, robot
 
 
 def test_world_of_dispatch_and_refusals() -> None:
@@ -530,13 +536,13 @@ def test_world_of_dispatch_and_refusals() -> None:
 
 
 
-def test_planar_only_tools_refuse_a_mesh_as_a_pipe(capsys) -> None:
-    """`hintik run` and `hintik bench` refuse a mesh with one line, as they do a pipe."""
-    for cmd in ("run", "bench"):
-        for space, label in (("mesh_duct", "a triangle mesh"), ("pipe_bend90", "a round pipe")):
-            rc = cli.main([cmd, "planar3", space, "--theta0=165,-153,-11"])
-            err = capsys.readouterr().err.strip().splitlines()
-            assert rc == 2 and len(err) == 1 and f"{space}: {label}; `hintik {cmd}`" in err[0]
+def test_hintik_run_takes_a_mesh_as_a_pipe(capsys) -> None:
+    """`hintik run spatial7 mesh_duct` runs (the start pose its file suggests) without
+    touching a wall; `hintik reproduce`'s scenarios stay planar and pipes."""
+    rc = cli.main(["run", "spatial7", "mesh_duct", "--max-steps", "40", "--json"])
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert rc == 0 and out["space"] == "mesh_duct" and not out["collided"]
+    assert out["min_clearance_m"] > 0.05 and out["depth_m"] > 0.0
 
 
 @pytest.mark.parametrize("device", ["cpu", "cuda"])

@@ -299,8 +299,8 @@ def test_every_suggested_start_pose_is_free_and_within_limits() -> None:
     arms: dict[str, Arm] = {}
     for name in bundled_spaces():
         sp = Space.load(name)
-        if sp.is_pipe:
-            continue  # round pipes suggest no start pose yet (spatial arms: the next issue)
+        if not isinstance(sp, Space):  # 3-D spaces: round pipes' poses are checked in
+            continue  # test_snake.py, the mesh duct's in test_mesh.py
         assert isinstance(sp, Space) and sp.start_poses, name
         for robot, pose in sp.start_poses.items():
             arm = arms.setdefault(robot, Arm(robot))

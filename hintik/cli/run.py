@@ -15,14 +15,17 @@ from hintik import loop
 from hintik.arm import Arm
 from hintik.cli.common import option_help, suggested_theta0, theta0, with_flags
 from hintik.controllers import CONTROLLERS, make_controller
-from hintik.errors import ConfigError, OutputError, PoseError, SpaceError, short_list, shown
+from hintik.errors import OutputError, PoseError, short_list
 from hintik.geometry import segment_distance
 from hintik.hints import HINTS, make_hint
 from hintik.machine import check_device
 from hintik.planner import PLANNERS, PlannerConfig
-from hintik.plot import plot_episode, plot_hints
+from hintik.plot import check_image_type, plot_episode, plot_hints
+from hintik.plot3d import html_available, plot_episode_3d, write_html
 from hintik.sensor import SensorConfig
 from hintik.space import Space
+from hintik.spaces.pipe import Pipe
+from hintik.world import world_of
 
 __all__ = ["add_parser"]
 
@@ -60,12 +63,17 @@ def _start_pose(text: str, arm: Arm) -> list[float]:
     return theta
 
 
-def _check_start(arm: Arm, space: Space, theta: list[float]) -> None:
+def _check_start(arm: Arm, space: Space | Pipe, theta: list[float]) -> None:
     """Raise :class:`PoseError` if the start pose touches a wall, naming the link."""
     pts = arm.fk(torch.tensor([theta], dtype=torch.float64))[0]  # (F, 3)
-    walls = space.walls_tensor()
-    d = segment_distance(pts[:-1, None], pts[1:, None], walls[None, :, 0], walls[None, :, 1])
-    seg_d = d.amin(-1)  # (F-1,)
+    if isinstance(space, Space):
+        walls = space.walls_tensor()
+        d = segment_distance(pts[:-1, None], pts[1:, None], walls[None, :, 0],
+                             walls[None, :, 1])
+        seg_d = d.amin(-1)  # (F-1,)
+    else:  # each link on its own row of the space's world: its certified clearance
+        links = torch.stack([pts[:-1], pts[1:]], dim=1)  # (F-1, 2, 3)
+        seg_d = world_of([space] * len(links)).clearance(links)
     k = int(seg_d.argmin())
     if float(seg_d[k]) <= _TOUCH:
         raise PoseError(
@@ -123,18 +131,6 @@ def _writable(path: str | None, what: str, suffix: str | None = None) -> Path | 
     return p
 
 
-def _plot_format(path: str) -> None:
-    """Raise if ``--plot`` cannot be honoured: no matplotlib, or an unknown file type."""
-    try:
-        from matplotlib.backend_bases import FigureCanvasBase
-    except ImportError:
-        raise ConfigError("--plot needs matplotlib: pip install 'hintik[plot]'") from None
-    kinds = FigureCanvasBase.get_supported_filetypes()
-    ext = Path(path).suffix.lower().lstrip(".")
-    if ext and ext not in kinds:
-        raise OutputError(f"--plot {path}: unknown image type {ext!r}; use one of: png, pdf, svg")
-
-
 def _seed(text: str) -> int:
     """``--seed``: an integer that fits torch's 64-bit seeds."""
     try:
@@ -148,7 +144,8 @@ def _seed(text: str) -> int:
 
 #: the run's settings as the flags of ``hintik run`` name them (for its error messages)
 FLAGS = {"max_steps": "--max-steps", "sensor.noise_std": "--noise", "planner.depth": "--depth",
-         "seed": "--seed"}
+         "seed": "--seed", "sensor planes": "--scan-planes", "sensor spread": "--scan-spread",
+         "sensor.elevation": "--scan-spread"}
 
 
 def _config(a: argparse.Namespace) -> loop.RunConfig:
@@ -163,11 +160,20 @@ def _config(a: argparse.Namespace) -> loop.RunConfig:
             hint=a.hint,
             seed=a.seed,
             max_steps=a.max_steps,
-            sensor=SensorConfig(noise_std=a.noise),
+            sensor=SensorConfig(noise_std=a.noise, axis=a.sensor_axis,
+                                elevation=_elevation(a.scan_planes, a.scan_spread)),
             planner=PlannerConfig(kind=a.planner, depth=depth),
         )
 
     return with_flags(build, FLAGS)
+
+
+def _elevation(planes: int | None, spread: float) -> tuple[float, ...] | None:
+    """``--scan-planes`` / ``--scan-spread`` -> ``SensorConfig.elevation`` (None: chosen
+    for the arm)."""
+    if planes is None:
+        return None
+    return SensorConfig.two_axis(planes, math.radians(spread)).elevation
 
 
 def _summary_line(s: dict) -> str:
@@ -184,26 +190,31 @@ def _summary_line(s: dict) -> str:
 def _cmd_run(a: argparse.Namespace) -> int:
     # the cheap checks first, and every check before the run
     cfg = _config(a)
-    for fig in (a.plot, a.plot_hints):
+    for fig, flag in ((a.plot, "--plot"), (a.plot_hints, "--plot-hints")):
         if fig is not None:
-            _plot_format(fig)
+            check_image_type(fig, flag)
+    if a.html is not None:
+        html_available()
     check_device(a.device)
     arm = Arm(a.robot, end_link=a.end_link)
     space = Space.load(a.space)
-    if not isinstance(space, Space):  # a round pipe or a mesh
-        raise SpaceError(f"{shown(a.space)}: {space.label}; `hintik run` simulates "
-                         "planar spaces only so far")
     th = _theta0(a.theta0, arm, space, a.space)
     out = _writable(a.out, "--out", ".npz")
     plot = _writable(a.plot, "--plot")
     hints_plot = _writable(a.plot_hints, "--plot-hints")
+    html = _writable(a.html, "--html")
     # looked up at the call, so that a test can replace hintik.loop.simulate
     r = loop.simulate(arm, space, np.asarray(th), cfg, device=a.device)
     ep = r.episode(0)
     if out is not None:
         ep.to_npz(out)
-    if plot is not None:
-        plot_episode(ep, space, plot)
+    if plot is not None:  # a planar arm in a planar space: the paper's figure; else 3-D
+        if isinstance(space, Space) and arm.is_planar:
+            plot_episode(ep, space, plot)
+        else:
+            plot_episode_3d(ep, space, plot)
+    if html is not None:
+        write_html(ep, space, html)
     if hints_plot is not None:
         plot_hints(ep, hints_plot)
     s = ep.summary()
@@ -240,10 +251,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="path length to travel [m] before 'reached' (default: as far as it can)",
     )
     r.add_argument("--noise", type=float, default=0.0, help="range noise std [m]")
+    r.add_argument("--sensor-axis", default="x", choices=("x", "y", "z", "-x", "-y", "-z"),
+                   help="the end link's axis the sensor looks along (default: x, the paper's "
+                   "X_e; most vendor URDFs point their tools along z)")
+    r.add_argument("--scan-planes", type=int, default=None,
+                   help="gamma_y planes of the two-axis scan, eq. (1) (default: 1 for a planar "
+                   "arm, 25 for a spatial one)")
+    r.add_argument("--scan-spread", type=float, default=120.0,
+                   help="the planes' spread of gamma_y [deg] (default: 120)")
     r.add_argument("--device", default="cpu",
                    help="torch device of the rollout: cpu (default), cuda, cuda:N")
     r.add_argument("--out", help="write the result .npz here")
-    r.add_argument("--plot", help="write a figure (PNG) here")
+    r.add_argument("--plot", help="write a figure (PNG, PDF, SVG by suffix) here: the paper's "
+                   "for a planar arm in a planar space, else the 3-D one")
+    r.add_argument("--html", help="write a self-contained interactive 3-D page here (plotly: "
+                   "the space, the arm over time with a slider, the planned path)")
     r.add_argument("--plot-hints", help="write the hint generator's profiles theta_h (PNG) here")
     r.add_argument("--json", action="store_true", help="print the metrics as one JSON line")
     r.set_defaults(func=_cmd_run)

@@ -220,8 +220,9 @@ class Mesh:
     extra: dict[str, Any] = field(default_factory=dict)
     start_poses: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
-    #: like a round pipe, a 3-D space that the planar-only tools refuse
-    is_pipe: ClassVar[bool] = True
+    #: not a round pipe (``kind`` is ``"mesh"``); a 3-D space all the same, which the
+    #: planar-only tools refuse as they refuse a pipe
+    is_pipe: ClassVar[bool] = False
     kind: ClassVar[str] = "mesh"
     #: how a refusal names the kind
     label: ClassVar[str] = "a triangle mesh"
