@@ -220,8 +220,8 @@ class Mesh:
     extra: dict[str, Any] = field(default_factory=dict)
     start_poses: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
-    #: not a round pipe (``kind`` is ``"mesh"``); a 3-D space all the same, which the
-    #: planar-only tools refuse as they refuse a pipe
+    #: not a round pipe (``kind`` is ``"mesh"``); a 3-D space all the same, taken where a
+    #: pipe is (through its :class:`MeshWorld`) and refused where a pipe is
     is_pipe: ClassVar[bool] = False
     kind: ClassVar[str] = "mesh"
     #: how a refusal names the kind
