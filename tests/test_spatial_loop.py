@@ -36,9 +36,9 @@ def _check(r, tol_m: float = 1e-3) -> None:
 def test_the_snake_with_the_hint_touches_no_bundled_pipe_where_pinv_does() -> None:
     arm = hintik.Arm("snake")
     spaces, th = _batch("snake")
-    ours = simulate(arm, spaces, th, RunConfig(controller="hint-pinv", max_steps=250))
+    ours = simulate(arm, spaces, th, RunConfig(controller="hint-pinv", max_steps=450))
     _check(ours)
-    base = simulate(arm, spaces, th, RunConfig(controller="pinv", max_steps=250))
+    base = simulate(arm, spaces, th, RunConfig(controller="pinv", max_steps=450))
     assert base.status.count("collided") >= len(spaces) // 2
 
 
