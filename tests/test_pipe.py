@@ -3,15 +3,18 @@
 References: a brute-force ray marcher over an independent numpy free-space test
 (tests/pipe_reference.py), and trimesh's own ray and closest-point queries on a
 mesh of the same pipe (a capsule, or a manifold union of capsules, with the mouth's
-half-ball cut off, plus a flat annulus for the bulkhead).
+half-ball cut off, plus a flat annulus for the bulkhead). The fast kernels are also
+held to the plain formulation they replaced (tests/pipe_frozen.py) to rounding.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
+import pipe_frozen
 import pytest
 import torch
 from pipe_reference import free, inside_points, march, random_centerline
@@ -20,10 +23,12 @@ import hintik
 from hintik.cli import main
 from hintik.errors import SpaceError
 from hintik.space import Space, bundled_spaces
+from hintik.spaces import pipe_geometry
 from hintik.spaces.pipe import Pipe, PipeBatch, pipe, pipe_from_turns, turns_centerline
 from hintik.spaces.pipe_geometry import (
     cast_rays_pipe,
     pipe_clearance,
+    pipe_frames,
     pipe_free,
     pipe_point_clearance,
 )
@@ -317,3 +322,128 @@ def test_link_clearance_is_a_certified_lower_bound() -> None:
     out = pts.copy()
     out[:, -1] = c[-1] + 2 * r * (c[-1] - c[-2]) / np.linalg.norm(c[-1] - c[-2])  # past the end
     assert (pipe_clearance(_t(out), _t(c[None].repeat(8, 0)), None, r) <= 0).all()
+
+
+# ---------------------------------------------------------------- the fast kernels
+def _random_batch(rng: np.random.Generator, B: int, R: int, dt: torch.dtype = T):
+    """B random pipes of 1-5 segments (padded), origins inside (and a third on the arm's
+    side, looking in), R rays each: random, along and across the first axis exactly,
+    and from the mouth itself."""
+    pipes = [pipe(random_centerline(rng, int(rng.integers(1, 6))), float(rng.uniform(0.08, 0.25)))
+             for _ in range(B)]
+    o = np.stack([inside_points(rng, p.centerline, p.radius, 1)[0] for p in pipes])
+    o[::3] = [p.mouth - rng.uniform(0.01, 0.3) * p.axis + 0.05 * rng.normal(size=3)
+              for p in pipes[::3]]
+    o[1] = pipes[1].mouth  # on the bulkhead plane
+    for b in range(2, B, 3):  # within 1e-7 m of the wall, beside a random centerline point
+        c = pipes[b].centerline
+        k = int(rng.integers(1, len(c)))
+        u = np.cross(c[k] - c[k - 1], rng.normal(size=3))
+        o[b] = c[k] + (pipes[b].radius - 1e-7) * u / np.linalg.norm(u)
+    d = rng.normal(size=(B, R, 3))
+    d[::2] += 2 * np.stack([p.axis for p in pipes[::2]])[:, None]
+    for b, p in enumerate(pipes):
+        e = np.diff(p.centerline, axis=0)
+        d[b, :2] = [p.axis, -p.axis]  # exactly parallel to the first segment
+        for j, ej in enumerate(e[:R - 2]):  # normal to each segment
+            d[b, 2 + j] = np.cross(ej, rng.normal(size=3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    pb = PipeBatch.build(pipes, B, dtype=dt)
+    return pb, torch.tensor(o, dtype=dt), torch.tensor(d, dtype=dt)
+
+
+def _close(got: torch.Tensor, ref: torch.Tensor, rel: float) -> None:
+    assert torch.equal(torch.isfinite(got), torch.isfinite(ref))
+    fin = torch.isfinite(ref)
+    err = (got - ref).abs()[fin] / ref.abs()[fin].clamp_min(1.0)
+    assert err.max() <= rel, float(err.max())
+
+
+@pytest.mark.parametrize("block", [None, 64, 2000], ids=["one block", "rays cut", "rows cut"])
+def test_fast_rays_equal_the_plain_formulation(monkeypatch, block: int | None) -> None:
+    """Random padded batches, both sides of the bulkhead, exactly parallel and normal
+    rays, a range cap per row, and a mask with a hole: the frozen kernel's ranges to
+    1e-12 (and cut into blocks of rows and of rays: the same)."""
+    if block is not None:
+        monkeypatch.setattr(pipe_geometry, "_BLOCK", block)
+    rng = np.random.default_rng(17)
+    pb, o, d = _random_batch(rng, 24, 40)
+    mr = torch.tensor(rng.uniform(0.5, 3.0, size=24))
+    hole = pb.mask.clone()
+    hole[pb.mask.sum(-1) >= 3, 1] = False
+    for mask, cap in ((pb.mask, mr), (None, math.inf), (hole, 2.0)):
+        ref = pipe_frozen.cast_rays_pipe(o, d, pb.centerline, mask, pb.radius, cap)
+        _close(cast_rays_pipe(o, d, pb.centerline, mask, pb.radius, cap), ref, 1e-12)
+    assert (ref < 2.0).float().mean() > 0.5  # the rays hit walls, not only the cap
+
+
+def test_fast_clearance_equals_the_plain_formulation(monkeypatch) -> None:
+    """Points and links everywhere around random pipes (inside, in the walls, before the
+    bulkhead), certified or not, any sample count: the frozen kernel's values to 1e-12."""
+    rng = np.random.default_rng(19)
+    pb, _, _ = _random_batch(rng, 16, 3)
+    c = pb.centerline.numpy()
+    x = torch.tensor(c.mean(1)[:, None] + rng.normal(size=(16, 200, 3)) * 0.5)
+    for mask in (pb.mask, None):
+        for fn in ("pipe_point_clearance", "pipe_free"):
+            ref = getattr(pipe_frozen, fn)(x, pb.centerline, mask, pb.radius)
+            got = getattr(pipe_geometry, fn)(x, pb.centerline, mask, pb.radius)
+            if fn == "pipe_free":
+                assert torch.equal(got, ref) and 0.1 < got.float().mean() < 0.9
+            else:
+                assert (got - ref).abs().max() < 1e-12
+        for samples, certified in ((33, True), (2, False), (7, True)):
+            pts = x[:, :9]
+            ref = pipe_frozen.pipe_clearance(pts, pb.centerline, mask, pb.radius,
+                                             samples=samples, certified=certified)
+            for block in (None, 64):
+                if block is not None:
+                    monkeypatch.setattr(pipe_geometry, "_BLOCK", block)
+                got = pipe_clearance(pts, pb.centerline, mask, pb.radius, samples=samples,
+                                     certified=certified)
+                assert (got - ref).abs().max() < 1e-12
+            monkeypatch.undo()
+
+
+def test_fast_kernels_in_single_precision() -> None:
+    """float32 in and out, against the frozen kernel in float32: within its own rounding."""
+    rng = np.random.default_rng(23)
+    pb, o, d = _random_batch(rng, 12, 30, torch.float32)
+    got = cast_rays_pipe(o, d, pb.centerline, pb.mask, pb.radius, 5.0)
+    assert got.dtype == torch.float32
+    ref = pipe_frozen.cast_rays_pipe(o, d, pb.centerline, pb.mask, pb.radius, 5.0)
+    assert (got - ref).abs().max() < 1e-4
+    pts = o[:, None] + torch.tensor(rng.normal(size=(12, 8, 3)) * 0.2, dtype=torch.float32)
+    got = pipe_clearance(pts, pb.centerline, pb.mask, pb.radius)
+    assert got.dtype == torch.float32
+    ref = pipe_frozen.pipe_clearance(pts, pb.centerline, pb.mask, pb.radius)
+    assert (got - ref).abs().max() < 1e-5
+
+
+def test_pipe_frames_are_orthonormal_and_kept_frames_change_nothing() -> None:
+    rng = np.random.default_rng(29)
+    pb, o, d = _random_batch(rng, 6, 20)
+    f = pipe_frames(pb.centerline).numpy()  # (B, 3 S, 5)
+    S = pb.mask.shape[1]
+    w, n1, n2 = f[:, :S, :3], f[:, S:2 * S, :3], f[:, 2 * S:, :3]
+    c = pb.centerline.numpy()
+    e = c[:, 1:] - c[:, :-1]
+    L = np.linalg.norm(e, axis=-1)
+    real = L > 0
+    np.testing.assert_allclose(w[real], (e / np.where(real, L, 1)[..., None])[real], atol=1e-15)
+    np.testing.assert_array_equal(w[~real], np.broadcast_to([1.0, 0, 0], w[~real].shape))
+    np.testing.assert_allclose(np.cross(w, n1), n2, atol=1e-15)  # right-handed
+    for u, v in ((w, n1), (w, n2), (n1, n2)):
+        assert np.abs((u * v).sum(-1)).max() < 1e-15
+    for u in (n1, n2):
+        np.testing.assert_allclose(np.linalg.norm(u, axis=-1), 1.0, atol=1e-15)
+    np.testing.assert_allclose(f[:, :S, 3], (c[:, :-1] * w).sum(-1), atol=1e-15)
+    np.testing.assert_allclose(f[:, :S, 4], L, atol=1e-15)
+    kept = torch.as_tensor(f)
+    args = (pb.centerline, pb.mask, pb.radius)
+    assert torch.equal(cast_rays_pipe(o, d, *args, 5.0, frames=kept),
+                       cast_rays_pipe(o, d, *args, 5.0))
+    pts = o[:, None] + 0.1 * d[:, :5]
+    assert torch.equal(pipe_clearance(pts, *args, frames=kept), pipe_clearance(pts, *args))
+    with pytest.raises(ValueError, match=r"pipe_frames\(centerline\)"):
+        pipe_clearance(pts, *args, frames=kept[:, :3])

@@ -17,110 +17,231 @@ Clearance is a lower bound of the distance to the nearest solid point, positive 
 free space, <= 0 on and inside a wall: past the bulkhead ``radius - dist(x,
 centerline)`` (exact in a straight run; on the inside of a bend the true distance
 may be larger), and the exact distance to the bulkhead's solid annulus.
+
+How it is fast (the same answers as the plain formulation, kept in
+``tests/pipe_frozen.py``, to rounding): every segment has an orthonormal frame
+``(w, n1, n2)`` along its axis (:func:`pipe_frames`, computed once per pipe batch
+where the caller keeps it), so one batched matrix product gives every ray's (or
+point's) coordinates in every frame and the rest is elementwise on ``(b, S, R)``
+arrays; consecutive capsules share their end ball (one ball per centerline point,
+not two per segment); the chain of intervals stops as soon as no ray's range moves;
+and the work runs in blocks of rows and rays that fit the CPU's cache.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from typing import NamedTuple
 
 import torch
 
-from hintik.geometry import point_segment_distance
-
-__all__ = ["cast_rays_pipe", "pipe_free", "pipe_point_clearance", "pipe_clearance"]
+__all__ = ["pipe_frames", "cast_rays_pipe", "pipe_free", "pipe_point_clearance",
+           "pipe_clearance"]
 
 _PARALLEL = 1e-20  # |d_perp|^2 below this: a ray parallel to a segment's axis
+_FLAT = 1e-15  # |d . w| at most this: a ray normal to a segment's axis
 _TOL = 64  # chaining tolerance [machine epsilons of 1 + |t|]: intervals this close overlap
+#: elements of one ``(rows, S, columns)`` array of a block (fits a core's L2 with the others)
+_BLOCK = 1 << 15
+_FRAME_COLS = 5  # a frame row: its unit vector (3), its dot with the segment's start, length
+
+
+class _Frames(NamedTuple):
+    """The segments' frames: views into :func:`pipe_frames`' ``(B, 3 S, 5)``."""
+
+    axes: torch.Tensor  # (B, 3 S, 3): the rows w_1..w_S, n1_1..n1_S, n2_1..n2_S
+    offset: torch.Tensor  # (B, 3 S) [m]: a_j . w_j, ..., a_j . n1_j, ..., a_j . n2_j
+    length: torch.Tensor  # (B, S) [m]
+
+
+def pipe_frames(centerline: torch.Tensor) -> torch.Tensor:
+    """Each segment's orthonormal frame, for the kernels' ``frames`` argument.
+
+    Args:
+        centerline: ``(B, S + 1, 3)`` [m].
+
+    Returns:
+        ``(B, 3 S, 5)``: for segment ``j`` (``a_j -> b_j``), row ``j`` holds its unit axis
+        ``w_j = (b_j - a_j) / |b_j - a_j|`` (``e_x`` for a zero-length segment), rows
+        ``S + j`` and ``2 S + j`` two unit normals ``n1_j, n2_j`` completing it to a
+        right-handed frame; columns 0-2 the vector, 3 its dot product with ``a_j`` [m],
+        4 the segment's length ``|b_j - a_j|`` [m]. It depends on the centerline only: a
+        caller that casts or measures clearance in the same pipes many times (a
+        :class:`~hintik.world.PipeWorld`) computes it once.
+    """
+    a = centerline[:, :-1]
+    e = centerline[:, 1:] - a
+    L = torch.linalg.vector_norm(e, dim=-1, keepdim=True)
+    ex = torch.zeros_like(e)
+    ex[..., 0] = 1.0
+    w = torch.where(L > 0, e / L.clamp_min(torch.finfo(L.dtype).tiny), ex)
+    # n1: w x (the coordinate axis least along w), normalised; n2 = w x n1
+    helper = torch.zeros_like(w).scatter_(-1, w.abs().argmin(-1, keepdim=True), 1.0)
+    n1 = torch.linalg.cross(w, helper)
+    n1 = n1 / torch.linalg.vector_norm(n1, dim=-1, keepdim=True)
+    axes = torch.cat([w, n1, torch.linalg.cross(w, n1)], dim=1)  # (B, 3 S, 3)
+    off = (a.repeat(1, 3, 1) * axes).sum(-1, keepdim=True)
+    return torch.cat([axes, off, L.repeat(1, 3, 1)], dim=-1)
+
+
+def _frames(centerline: torch.Tensor, frames: torch.Tensor | None) -> _Frames:
+    f = pipe_frames(centerline) if frames is None else frames
+    S = centerline.shape[1] - 1
+    if f.shape[1:] != (3 * S, _FRAME_COLS):
+        raise ValueError(f"pipe frames: expected (B, {3 * S}, {_FRAME_COLS}) from "
+                         f"pipe_frames(centerline), got {tuple(f.shape)}")
+    return _Frames(f[..., :3], f[..., 3], f[:, :S, 4])
+
+
+def _blocks(rows: int, cols: int, per: int) -> Iterator[tuple[slice, slice]]:
+    """``(rows, cols)`` cut into blocks of about ``_BLOCK`` elements of ``per`` each."""
+    whole = slice(0, cols)
+    if rows * cols * per <= _BLOCK:
+        yield slice(0, rows), whole
+    elif cols * per <= _BLOCK:
+        step = _BLOCK // (cols * per)
+        for r in range(0, rows, step):
+            yield slice(r, min(r + step, rows)), whole
+    else:
+        step = max(1, _BLOCK // per)
+        for r in range(rows):
+            for c in range(0, cols, step):
+                yield slice(r, r + 1), slice(c, min(c + step, cols))
 
 
 def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     return (a * b).sum(-1)
 
 
-def _empty_where(bad: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor
-                 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """``(lo, hi)`` with the ``bad`` entries made empty (``+inf, -inf``)."""
-    inf = torch.full_like(lo, math.inf)
-    return torch.where(bad, inf, lo), torch.where(bad, -inf, hi)
+def _as_rows(x: torch.Tensor | float, like: torch.Tensor) -> torch.Tensor:
+    """A ``(B,)`` or scalar argument as ``(B,)`` of ``like``'s dtype and device."""
+    return torch.as_tensor(x, dtype=like.dtype, device=like.device).expand(like.shape[0])
 
 
-def _ball(o: torch.Tensor, d: torch.Tensor, c: torch.Tensor, r: torch.Tensor
-          ) -> tuple[torch.Tensor, torch.Tensor]:
-    """The interval of ``t`` with ``|o + t d - c| <= r``."""
-    q = o - c
-    dd = _dot(d, d)
-    hb = _dot(q, d)
-    disc = hb * hb - dd * (_dot(q, q) - r * r)
-    sq = torch.sqrt(disc.clamp_min(0.0))
-    return _empty_where(disc < 0, (-hb - sq) / dd, (-hb + sq) / dd)
+class _Rays(NamedTuple):
+    """What the ray kernels need of one origin in the pipe, per segment ``(B, S, 1)``
+    (``q = origin - a`` in the segment's frame) or per centerline point ``(B, S + 1, 1)``."""
+
+    q1: torch.Tensor
+    q2: torch.Tensor
+    cyl_c: torch.Tensor  # q1^2 + q2^2 - r^2: the cylinder's constant term
+    neg_qw: torch.Tensor  # -q . w: the slab's near face
+    far_qw: torch.Tensor  # L - q . w: its far face
+    off_slab: torch.Tensor  # bool: q . w outside [0, L]
+    no_seg: torch.Tensor  # bool: L <= 0, or masked out
+    ball_c: torch.Tensor  # |origin - c_k|^2 - r^2: the end balls' constant terms
 
 
-def _cylinder(o: torch.Tensor, d: torch.Tensor, a: torch.Tensor, w: torch.Tensor,
-              L: torch.Tensor, r: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """The interval of ``t`` in the cylinder of radius r about ``a + s w``, ``0 <= s <= L``."""
-    q = o - a
-    qw, dw = _dot(q, w), _dot(d, w)
-    qp = q - qw[..., None] * w
-    dp = d - dw[..., None] * w
-    A, Bh, C = _dot(dp, dp), _dot(qp, dp), _dot(qp, qp) - r * r
-    disc = Bh * Bh - A * C
-    sq = torch.sqrt(disc.clamp_min(0.0))
-    k = torch.where(Bh >= 0, -Bh - sq, -Bh + sq)  # the stable pair of roots: k / A, C / k
-    par = A <= _PARALLEL
-    t1 = k / torch.where(par, torch.ones_like(A), A)
-    t2 = torch.where(k != 0, C / torch.where(k != 0, k, torch.ones_like(k)), torch.zeros_like(k))
-    inf = torch.full_like(A, math.inf)
-    lo_c = torch.where(par, -inf, torch.minimum(t1, t2))
-    hi_c = torch.where(par, inf, torch.maximum(t1, t2))
-    empty = torch.where(par, C >= 0, disc < 0)
-    flat = dw.abs() <= 1e-15  # a ray normal to the axis: inside the slab or never
-    safe = torch.where(flat, torch.ones_like(dw), dw)
-    ta, tb = -qw / safe, (L - qw) / safe
-    lo_s = torch.where(flat, -inf, torch.minimum(ta, tb))
-    hi_s = torch.where(flat, inf, torch.maximum(ta, tb))
-    empty = empty | (flat & ((qw < 0) | (qw > L)))
-    lo, hi = torch.maximum(lo_c, lo_s), torch.minimum(hi_c, hi_s)
-    return _empty_where(empty | (lo > hi) | (L <= 0), lo, hi)
-
-
-def _capsule_intervals(o: torch.Tensor, d: torch.Tensor, centerline: torch.Tensor,
-                       mask: torch.Tensor | None, r: torch.Tensor
-                       ) -> tuple[torch.Tensor, torch.Tensor]:
-    """``(lo, hi)`` ``(B, R, S)``: each ray's interval of ``t`` in each segment's capsule."""
-    a = centerline[:, None, :-1, :]  # (B, 1, S, 3)
-    b = centerline[:, None, 1:, :]
-    e = b - a
-    L = torch.linalg.norm(e, dim=-1)
-    w = e / L.clamp_min(torch.finfo(L.dtype).tiny)[..., None]
-    o = o[:, None, None, :]
-    d = d[:, :, None, :]
-    rr = r[:, None, None]
-    lo_c, hi_c = _cylinder(o, d, a, w, L, rr)
-    lo_a, hi_a = _ball(o, d, a, rr)
-    lo_b, hi_b = _ball(o, d, b, rr)
-    lo = torch.minimum(torch.minimum(lo_c, lo_a), lo_b)
-    hi = torch.maximum(torch.maximum(hi_c, hi_a), hi_b)
+def _ray_terms(origin: torch.Tensor, centerline: torch.Tensor, mask: torch.Tensor | None,
+               r: torch.Tensor, fr: _Frames) -> tuple[_Rays, torch.Tensor]:
+    """The per-origin terms and the matrix ``(B, 4 S + 1, 3)`` whose product with a ray
+    direction gives ``d . w_j, d . n1_j, d . n2_j`` and ``d . (origin - c_k)``."""
+    S = fr.length.shape[1]
+    q = origin[:, None, :] - centerline[:, :-1]  # (B, S, 3)
+    qf = (q.repeat(1, 3, 1) * fr.axes).sum(-1)  # (B, 3 S): q . w, q . n1, q . n2
+    qw, q1, q2 = qf[:, :S, None], qf[:, S:2 * S, None], qf[:, 2 * S:, None]
+    qb = origin[:, None, :] - centerline  # (B, S + 1, 3)
+    rr = (r * r)[:, None, None]
+    L = fr.length[..., None]
+    no_seg = L <= 0
     if mask is not None:
-        lo, hi = _empty_where(~mask[:, None, :].expand_as(lo), lo, hi)
-    return lo, hi
+        no_seg = no_seg | ~mask[..., None]
+    terms = _Rays(q1, q2, q1 * q1 + q2 * q2 - rr, -qw, L - qw, (qw < 0) | (qw > L), no_seg,
+                  _dot(qb, qb)[..., None] - rr)
+    return terms, torch.cat([fr.axes, qb], dim=1)
+
+
+def _cylinders(P: torch.Tensor, k: _Rays) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(lo, hi)`` ``(b, S, R)``: each ray's interval in each segment's slab-clipped
+    cylinder (empty: ``+inf, -inf``), from ``P``'s rows ``d . w, d . n1, d . n2``."""
+    S = k.q1.shape[1]
+    dw, d1, d2 = P[:, :S], P[:, S:2 * S], P[:, 2 * S:3 * S]
+    A = torch.addcmul(d1 * d1, d2, d2)  # |d_perp|^2
+    Bh = torch.addcmul(k.q1 * d1, k.q2, d2)
+    disc = torch.addcmul(Bh * Bh, A, k.cyl_c, value=-1)
+    # the stable pair of roots k / A, C / k with k = -Bh - sign(Bh) sqrt(disc)
+    kk = disc.clamp_min(0.0).sqrt_().copysign_(Bh).add_(Bh).neg_()
+    t1 = kk / A
+    t2 = torch.div(k.cyl_c, kk).nan_to_num_(nan=0.0, posinf=math.inf, neginf=-math.inf)  # 0 / 0
+    lo, hi = torch.minimum(t1, t2), torch.maximum(t1, t2)
+    par = A <= _PARALLEL
+    empty = torch.where(par, k.cyl_c >= 0, disc < 0)
+    lo.masked_fill_(par, -math.inf)
+    hi.masked_fill_(par, math.inf)
+    flat = dw.abs() <= _FLAT  # a ray normal to the axis: inside the slab or never
+    inv = dw.reciprocal()
+    ta, tb = k.neg_qw * inv, k.far_qw * inv
+    lo = torch.maximum(lo, torch.minimum(ta, tb).masked_fill_(flat, -math.inf))
+    hi = torch.minimum(hi, torch.maximum(ta, tb).masked_fill_(flat, math.inf))
+    empty |= flat & k.off_slab
+    empty |= lo > hi
+    empty |= k.no_seg
+    return lo.masked_fill_(empty, math.inf), hi.masked_fill_(empty, -math.inf)
+
+
+def _capsules(P: torch.Tensor, dd: torch.Tensor, k: _Rays
+              ) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(lo, hi)`` ``(b, S, R)``: each ray's interval in each segment's capsule, the
+    union of the cylinder's and the two end balls' (``|o + t d - c_k| <= r``);
+    ``dd (b, 1, R)`` is ``|d|^2``."""
+    S = k.q1.shape[1]
+    lo, hi = _cylinders(P, k)
+    hb = P[:, 3 * S:]  # (b, S + 1, R): d . (o - c_k)
+    disc = torch.addcmul(hb * hb, dd, k.ball_c, value=-1)
+    sq = disc.clamp_min(0.0).sqrt_()
+    inv = dd.reciprocal().neg_()
+    lo_b, hi_b = (hb + sq).mul_(inv), (hb - sq).mul_(inv)  # (-hb -+ sq) / dd
+    miss = disc < 0
+    lo_b.masked_fill_(miss, math.inf)
+    hi_b.masked_fill_(miss, -math.inf)
+    lo = torch.minimum(lo, torch.minimum(lo_b[:, :-1], lo_b[:, 1:]))
+    hi = torch.maximum(hi, torch.maximum(hi_b[:, :-1], hi_b[:, 1:]))
+    return lo.masked_fill_(k.no_seg, math.inf), hi.masked_fill_(k.no_seg, -math.inf)
 
 
 def _chain(t: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
-    """The end of the union of the intervals chained to ``t`` ``(B, R)`` (``t`` if none)."""
-    neg = torch.full_like(hi, -math.inf)
+    """The end of the union of the intervals ``(b, S, R)`` chained to ``t`` ``(b, R)``
+    (``t`` if none): at most S passes, fewer once no range moves (the same answer)."""
     eps = _TOL * torch.finfo(t.dtype).eps
-    for _ in range(lo.shape[-1]):
-        tol = eps * (1 + t.abs().nan_to_num(posinf=0.0))
-        reach = torch.where(lo <= (t + tol)[..., None], hi, neg).amax(-1)
-        t = torch.maximum(t, reach)
+    for _ in range(lo.shape[1]):
+        tol = t.abs().nan_to_num_(posinf=0.0).add_(1.0).mul_(eps)
+        reach = torch.where(lo <= (t + tol)[:, None], hi, -math.inf).amax(1)
+        nt = torch.maximum(t, reach)
+        if torch.equal(nt, t):
+            break
+        t = nt
     return t
 
 
-def _bulkhead(centerline: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """The mouth ``(B, 3)`` and the bulkhead's unit normal into the pipe ``(B, 3)``."""
-    m = centerline[:, 0]
-    u = centerline[:, 1] - m
-    return m, u / torch.linalg.norm(u, dim=-1, keepdim=True)
+def _cast_block(d: torch.Tensor, M: torch.Tensor, k: _Rays, r: torch.Tensor,
+                s0: torch.Tensor) -> torch.Tensor:
+    """The ranges ``(b, R)`` (before the cap at the maximum range) of one block of rays
+    ``d (b, R, 3)``; ``s0 (b, 1)`` the origin's signed distance past the bulkhead."""
+    S = k.q1.shape[1]
+    dT = d.transpose(1, 2).contiguous()  # (b, 3, R)
+    P = torch.bmm(M, dT)  # (b, 4 S + 1, R)
+    dd = (dT * dT).sum(1, keepdim=True)
+    lo, hi = _capsules(P, dd, k)
+    dn = P[:, 0]  # d . u: the bulkhead's normal is the first segment's axis
+    tp = -s0 / torch.where(dn != 0, dn, 1.0)  # the bulkhead crossing
+    # its offset from the mouth, in the first segment's frame (along the axis: 0)
+    h1 = torch.addcmul(k.q1[:, 0], tp, P[:, S])
+    h2 = torch.addcmul(k.q2[:, 0], tp, P[:, 2 * S])
+    in_disc = torch.addcmul(h1 * h1, h2, h2) < (r * r)[:, None]
+    behind = (s0 < 0).expand_as(dn)
+    if bool(behind.any()):
+        # the arm's side: never crossing (free for ever), crossing the wall, or entering
+        # through the opening, which lies in the first capsule (so its interval holds tp)
+        enter = torch.maximum(tp, hi[:, 0])
+        start = torch.where(behind, torch.where(dn > 0, enter, math.inf), 0.0)
+    else:
+        start = torch.zeros_like(dn)
+    t = _chain(start, lo, hi)
+    t = torch.where(behind & (dn > 0) & ~in_disc, tp, t)
+    # the pipe's side: going back out through the bulkhead plane within the chain
+    back = ~behind & (dn < 0) & (tp <= t)
+    return torch.where(back, torch.where(in_disc, math.inf, tp), t)
 
 
 def cast_rays_pipe(
@@ -130,6 +251,8 @@ def cast_rays_pipe(
     mask: torch.Tensor | None,
     radius: torch.Tensor | float,
     max_range: torch.Tensor | float,
+    *,
+    frames: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Range along each ray to the first solid surface of a round pipe (analytic).
 
@@ -140,61 +263,78 @@ def cast_rays_pipe(
         centerline: ``(B, S + 1, 3)`` [m]; mask: ``(B, S)`` bool or None.
         radius: ``(B,)`` or float [m].
         max_range: ``(B,)`` or float [m].
+        frames: ``pipe_frames(centerline)``, if the caller keeps it (computed here
+            otherwise).
 
     Returns:
         ``(B, R)`` [m] range, ``max_range`` where no wall is closer.
     """
-    dt = centerline.dtype
-    r = torch.as_tensor(radius, dtype=dt, device=centerline.device).expand(origin.shape[0])
-    lo, hi = _capsule_intervals(origin, direction, centerline, mask, r)
-    m, u = _bulkhead(centerline)
-    s0 = _dot(origin - m, u)[:, None]  # (B, 1) signed distance past the bulkhead
-    dn = _dot(direction, u[:, None, :])  # (B, R)
-    tp = -s0 / torch.where(dn != 0, dn, torch.ones_like(dn))  # the bulkhead crossing
-    hit = origin[:, None, :] + tp[..., None] * direction - m[:, None, :]
-    in_disc = _dot(hit, hit) < (r * r)[:, None]
-    inf = torch.full_like(dn, math.inf)
-    behind = (s0 < 0).expand_as(dn)
-    # the arm's side: never crossing (free for ever), crossing the wall, or entering
-    # through the opening, which lies in the first capsule (so its interval holds tp)
-    enter = torch.maximum(tp, hi[..., 0])
-    start = torch.where(behind, torch.where(dn > 0, enter, inf), torch.zeros_like(dn))
-    t = _chain(start, lo, hi)
-    t = torch.where(behind & (dn > 0) & ~in_disc, tp, t)
-    # the pipe's side: going back out through the bulkhead plane within the chain
-    back = ~behind & (dn < 0) & (tp <= t)
-    t = torch.where(back, torch.where(in_disc, inf, tp), t)
-    mr = torch.as_tensor(max_range, dtype=dt, device=t.device)
-    if mr.ndim == 1:
-        mr = mr[:, None]
-    return torch.minimum(t, mr.expand_as(t))
+    r = _as_rows(radius, centerline)
+    fr = _frames(centerline, frames)
+    k, M = _ray_terms(origin.to(centerline.dtype), centerline, mask, r, fr)
+    s0 = -k.neg_qw[:, 0]  # (B, 1)
+    B, R = direction.shape[:2]
+    S = fr.length.shape[1]
+    out = torch.empty(B, R, dtype=centerline.dtype, device=centerline.device)
+    for rows, cols in _blocks(B, R, S):
+        kb = _Rays(*(v[rows] for v in k))
+        out[rows, cols] = _cast_block(direction[rows, cols], M[rows], kb, r[rows], s0[rows])
+    mr = torch.as_tensor(max_range, dtype=out.dtype, device=out.device)
+    return torch.minimum(out, mr[:, None] if mr.ndim == 1 else mr)
 
 
-def _centerline_distance(points: torch.Tensor, centerline: torch.Tensor,
-                         mask: torch.Tensor | None) -> torch.Tensor:
-    """``(B, N)`` [m] distance of each point to the (masked) centerline polyline."""
-    d = point_segment_distance(points[:, :, None, :], centerline[:, None, :-1, :],
-                               centerline[:, None, 1:, :])  # (B, N, S)
+# ---------------------------------------------------------------- free space and clearance
+def _project(points: torch.Tensor, fr: _Frames) -> torch.Tensor:
+    """``(B, 3 S, N)`` the points ``(B, N, 3)`` in every segment's frame (``p - a_j`` along
+    ``w_j``, ``n1_j``, ``n2_j``)."""
+    return torch.baddbmm(fr.offset[..., None], fr.axes, points.transpose(1, 2), beta=-1)
+
+
+def _distances(P: torch.Tensor, fr: _Frames, mask: torch.Tensor | None
+               ) -> tuple[torch.Tensor, torch.Tensor]:
+    """From the projections ``P (b, 3 S, N)``: the distance to the (masked) centerline
+    polyline ``(b, N)`` and to the first segment's axis line ``(b, N)`` [m]."""
+    S = fr.length.shape[1]
+    pw, p1, p2 = P[:, :S], P[:, S:2 * S], P[:, 2 * S:]
+    d2 = torch.addcmul(p1 * p1, p2, p2)  # squared distance to each axis line
+    radial = d2[:, 0].sqrt()
+    along = pw - torch.minimum(pw.clamp_min(0.0), fr.length[..., None])
+    d2.addcmul_(along, along)  # squared distance to each segment
     if mask is not None:
-        d = d.masked_fill(~mask[:, None, :], math.inf)
-    return d.amin(-1)
+        d2.masked_fill_(~mask[..., None], math.inf)
+    return d2.amin(1).sqrt_(), radial
+
+
+def _point_clearance(P: torch.Tensor, fr: _Frames, mask: torch.Tensor | None,
+                     r: torch.Tensor) -> torch.Tensor:
+    """:func:`pipe_point_clearance` from the projections ``P (b, 3 S, N)``."""
+    rho, radial = _distances(P, fr, mask)
+    r = r[:, None]
+    s = P[:, 0]  # past the bulkhead: along the first segment from the mouth
+    annulus = torch.hypot(s, (r - radial).clamp_min_(0.0))  # |s| off the opening
+    inner = r - rho
+    L1 = fr.length[:, :1]
+    return torch.where(s < 0, torch.maximum(inner, torch.minimum(annulus, L1 - s)),
+                       torch.minimum(inner, annulus))
 
 
 def pipe_free(points: torch.Tensor, centerline: torch.Tensor, mask: torch.Tensor | None,
-              radius: torch.Tensor | float) -> torch.Tensor:
-    """``(B, N)`` bool: the point ``(B, N, 3)`` lies in the pipe's (open) free space."""
-    r = torch.as_tensor(radius, dtype=points.dtype, device=points.device).expand(points.shape[0])
-    m, u = _bulkhead(centerline)
-    v = points - m[:, None, :]
-    s = _dot(v, u[:, None, :])
-    rho = _centerline_distance(points, centerline, mask)
-    on_plane = (s == 0) & (_dot(v, v) < (r * r)[:, None])
-    return (s < 0) | on_plane | ((s > 0) & (rho < r[:, None]))
+              radius: torch.Tensor | float, *, frames: torch.Tensor | None = None
+              ) -> torch.Tensor:
+    """``(B, N)`` bool: the point ``(B, N, 3)`` lies in the pipe's (open) free space
+    (``frames``: as in :func:`cast_rays_pipe`)."""
+    r = _as_rows(radius, points)[:, None]
+    fr = _frames(centerline, frames)
+    P = _project(points, fr)
+    rho, radial = _distances(P, fr, mask)
+    s = P[:, 0]
+    on_plane = (s == 0) & (radial < r)
+    return (s < 0) | on_plane | ((s > 0) & (rho < r))
 
 
 def pipe_point_clearance(points: torch.Tensor, centerline: torch.Tensor,
-                         mask: torch.Tensor | None, radius: torch.Tensor | float
-                         ) -> torch.Tensor:
+                         mask: torch.Tensor | None, radius: torch.Tensor | float, *,
+                         frames: torch.Tensor | None = None) -> torch.Tensor:
     """``(B, N)`` [m] a lower bound of each point's distance to the solid.
 
     Positive in free space, <= 0 on or in a wall. With ``inner = radius - dist(x,
@@ -210,23 +350,25 @@ def pipe_point_clearance(points: torch.Tensor, centerline: torch.Tensor,
       than the rim's); one nearer the axis lies past the first segment's cylinder, at
       least ``L_1 - s`` away. So before the bulkhead the bound is the exact distance to
       the rim or face wherever ``L_1 - s`` exceeds it.
+
+    ``frames``: as in :func:`cast_rays_pipe`.
     """
-    r = torch.as_tensor(radius, dtype=points.dtype, device=points.device).expand(points.shape[0])
-    r = r[:, None]
-    m, u = _bulkhead(centerline)
-    v = points - m[:, None, :]
-    s = _dot(v, u[:, None, :])
-    radial = torch.linalg.norm(v - s[..., None] * u[:, None, :], dim=-1)
-    annulus = torch.where(radial >= r, s.abs(), torch.hypot(s, r - radial))
-    inner = r - _centerline_distance(points, centerline, mask)
-    L1 = torch.linalg.norm(centerline[:, 1] - centerline[:, 0], dim=-1)[:, None]
-    return torch.where(s < 0, torch.maximum(inner, torch.minimum(annulus, L1 - s)),
-                       torch.minimum(inner, annulus))
+    r = _as_rows(radius, points)
+    fr = _frames(centerline, frames)
+    B, N = points.shape[:2]
+    S = fr.length.shape[1]
+    out = torch.empty(B, N, dtype=points.dtype, device=points.device)
+    for rows, cols in _blocks(B, N, S):
+        fb = _Frames(*(v[rows] for v in fr))
+        P = _project(points[rows, cols], fb)
+        out[rows, cols] = _point_clearance(P, fb, None if mask is None else mask[rows], r[rows])
+    return out
 
 
 def pipe_clearance(points: torch.Tensor, centerline: torch.Tensor, mask: torch.Tensor | None,
                    radius: torch.Tensor | float, *, samples: int = 33,
-                   certified: bool = True) -> torch.Tensor:
+                   certified: bool = True, frames: torch.Tensor | None = None
+                   ) -> torch.Tensor:
     """The minimum clearance of the arm's link segments in a pipe, ``(B,)`` [m].
 
     Args:
@@ -236,18 +378,26 @@ def pipe_clearance(points: torch.Tensor, centerline: torch.Tensor, mask: torch.T
         certified: subtract ``h / 2`` per link (``h`` the sample spacing): the point
             clearance is 1-Lipschitz, so the result is a lower bound over the whole
             link; False: the minimum over the samples only.
+        frames: as in :func:`cast_rays_pipe`.
 
     Returns:
         ``(B,)`` [m]; <= 0 where a link touches or crosses a wall.
     """
     if samples < 2:
         raise ValueError("pipe_clearance: samples must be >= 2")
-    p0, p1 = points[:, :-1, None, :], points[:, 1:, None, :]  # (B, F-1, 1, 3)
+    r = _as_rows(radius, points)
+    fr = _frames(centerline, frames)
+    B, K = points.shape[0], points.shape[1] - 1
+    S = fr.length.shape[1]
     s = torch.linspace(0.0, 1.0, samples, dtype=points.dtype, device=points.device)
-    x = p0 + s[:, None] * (p1 - p0)  # (B, F-1, n, 3)
-    B, K = x.shape[0], x.shape[1]
-    c = pipe_point_clearance(x.reshape(B, -1, 3), centerline, mask, radius).reshape(B, K, -1)
-    c = c.amin(-1)
+    out = torch.empty(B, K, dtype=points.dtype, device=points.device)
+    for rows, _ in _blocks(B, K * samples, S):
+        fb = _Frames(*(v[rows] for v in fr))
+        Pf = _project(points[rows], fb)  # (b, 3 S, F): the frame points, then the samples
+        P = torch.addcmul(Pf[..., :-1, None], Pf[..., 1:, None] - Pf[..., :-1, None], s)
+        c = _point_clearance(P.flatten(2), fb, None if mask is None else mask[rows], r[rows])
+        out[rows] = c.view(-1, K, samples).amin(-1)
     if certified:
-        c = c - torch.linalg.norm(p1 - p0, dim=-1)[..., 0] / (2 * (samples - 1))
-    return c.amin(-1)
+        out = out - torch.linalg.vector_norm(points[:, 1:] - points[:, :-1], dim=-1) / (
+            2 * (samples - 1))
+    return out.amin(-1)
