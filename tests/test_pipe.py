@@ -447,3 +447,35 @@ def test_pipe_frames_are_orthonormal_and_kept_frames_change_nothing() -> None:
     assert torch.equal(pipe_clearance(pts, *args, frames=kept), pipe_clearance(pts, *args))
     with pytest.raises(ValueError, match=r"pipe_frames\(centerline\)"):
         pipe_clearance(pts, *args, frames=kept[:, :3])
+
+
+def test_pruned_link_clearance_is_the_full_minimum_to_the_bit(monkeypatch) -> None:
+    """Arms reaching from before the bulkhead into random pipes: sampling only the links
+    whose lower bound (checked against dense samples of the frozen point clearance) can
+    hold the minimum gives exactly the minimum over all links' samples."""
+    rng = np.random.default_rng(31)
+    pb, _, _ = _random_batch(rng, 40, 3)
+    arms = []
+    for p in pb.pipes:
+        start = p.mouth - 0.3 * p.axis + 0.05 * rng.normal(size=3)
+        near = p.mouth + 0.01 * rng.normal(size=(1, 3))
+        deep = inside_points(rng, p.centerline, p.radius, 5)
+        arms.append(np.concatenate([start[None], near, deep]))
+    pts = torch.tensor(np.stack(arms))  # (40, 7, 3): 6 links
+    args = (pb.centerline, pb.mask, pb.radius)
+    fr = pipe_geometry._frames(pb.centerline, None)
+    Pf = pipe_geometry._project(pts, fr)
+    bound = pipe_geometry._link_bounds(Pf, fr.length, pb.mask, pb.radius)
+    dense = torch.linspace(0, 1, 801, dtype=T)[:, None]
+    x = pts[:, :-1, None] + dense * (pts[:, 1:, None] - pts[:, :-1, None])  # (40, 6, 801, 3)
+    fine = pipe_frozen.pipe_point_clearance(x.flatten(1, 2), *args).view(40, 6, -1).amin(-1)
+    assert (bound <= fine + 1e-12).all()
+    for samples, certified in ((33, True), (5, False)):
+        out = []
+        for at in (10**9, 0):  # never prune, always prune
+            monkeypatch.setattr(pipe_geometry, "_PRUNE_AT", at)
+            out.append(pipe_clearance(pts, *args, samples=samples, certified=certified))
+        assert torch.equal(out[0], out[1])
+        ref = pipe_frozen.pipe_clearance(pts, *args, samples=samples, certified=certified)
+        assert (out[1] - ref).abs().max() < 1e-12
+        assert 0.1 < (ref > 0).float().mean() < 0.9

@@ -44,6 +44,8 @@ _FLAT = 1e-15  # |d . w| at most this: a ray normal to a segment's axis
 _TOL = 64  # chaining tolerance [machine epsilons of 1 + |t|]: intervals this close overlap
 #: elements of one ``(rows, S, columns)`` array of a block (fits a core's L2 with the others)
 _BLOCK = 1 << 15
+#: links (B K) from which the clearance samples only the links that can hold the minimum
+_PRUNE_AT = 64
 _FRAME_COLS = 5  # a frame row: its unit vector (3), its dot with the segment's start, length
 
 
@@ -290,30 +292,31 @@ def _project(points: torch.Tensor, fr: _Frames) -> torch.Tensor:
     return torch.baddbmm(fr.offset[..., None], fr.axes, points.transpose(1, 2), beta=-1)
 
 
-def _distances(P: torch.Tensor, fr: _Frames, mask: torch.Tensor | None
-               ) -> tuple[torch.Tensor, torch.Tensor]:
-    """From the projections ``P (b, 3 S, N)``: the distance to the (masked) centerline
-    polyline ``(b, N)`` and to the first segment's axis line ``(b, N)`` [m]."""
-    S = fr.length.shape[1]
+def _segment_d2(P: torch.Tensor, length: torch.Tensor, mask: torch.Tensor | None
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+    """From the projections ``P (b, 3 S, N)``: the squared distance to each (masked:
+    ``inf``) segment ``(b, S, N)`` [m^2], and the distance to the first segment's axis
+    line ``(b, N)`` [m]."""
+    S = length.shape[1]
     pw, p1, p2 = P[:, :S], P[:, S:2 * S], P[:, 2 * S:]
     d2 = torch.addcmul(p1 * p1, p2, p2)  # squared distance to each axis line
     radial = d2[:, 0].sqrt()
-    along = pw - torch.minimum(pw.clamp_min(0.0), fr.length[..., None])
-    d2.addcmul_(along, along)  # squared distance to each segment
+    along = pw - torch.minimum(pw.clamp_min(0.0), length[..., None])
+    d2.addcmul_(along, along)
     if mask is not None:
         d2.masked_fill_(~mask[..., None], math.inf)
-    return d2.amin(1).sqrt_(), radial
+    return d2, radial
 
 
-def _point_clearance(P: torch.Tensor, fr: _Frames, mask: torch.Tensor | None,
+def _point_clearance(P: torch.Tensor, length: torch.Tensor, mask: torch.Tensor | None,
                      r: torch.Tensor) -> torch.Tensor:
     """:func:`pipe_point_clearance` from the projections ``P (b, 3 S, N)``."""
-    rho, radial = _distances(P, fr, mask)
+    d2, radial = _segment_d2(P, length, mask)
     r = r[:, None]
     s = P[:, 0]  # past the bulkhead: along the first segment from the mouth
     annulus = torch.hypot(s, (r - radial).clamp_min_(0.0))  # |s| off the opening
-    inner = r - rho
-    L1 = fr.length[:, :1]
+    inner = r - d2.amin(1).sqrt_()
+    L1 = length[:, :1]
     return torch.where(s < 0, torch.maximum(inner, torch.minimum(annulus, L1 - s)),
                        torch.minimum(inner, annulus))
 
@@ -326,10 +329,10 @@ def pipe_free(points: torch.Tensor, centerline: torch.Tensor, mask: torch.Tensor
     r = _as_rows(radius, points)[:, None]
     fr = _frames(centerline, frames)
     P = _project(points, fr)
-    rho, radial = _distances(P, fr, mask)
+    d2, radial = _segment_d2(P, fr.length, mask)
     s = P[:, 0]
     on_plane = (s == 0) & (radial < r)
-    return (s < 0) | on_plane | ((s > 0) & (rho < r))
+    return (s < 0) | on_plane | ((s > 0) & (d2.amin(1).sqrt_() < r))
 
 
 def pipe_point_clearance(points: torch.Tensor, centerline: torch.Tensor,
@@ -361,8 +364,62 @@ def pipe_point_clearance(points: torch.Tensor, centerline: torch.Tensor,
     for rows, cols in _blocks(B, N, S):
         fb = _Frames(*(v[rows] for v in fr))
         P = _project(points[rows, cols], fb)
-        out[rows, cols] = _point_clearance(P, fb, None if mask is None else mask[rows], r[rows])
+        out[rows, cols] = _point_clearance(P, fb.length, None if mask is None else mask[rows],
+                                           r[rows])
     return out
+
+
+def _link_bounds(Pf: torch.Tensor, length: torch.Tensor, mask: torch.Tensor | None,
+                 r: torch.Tensor) -> torch.Tensor:
+    """``(B, K)`` [m] a lower bound of the point clearance all along each link, from its
+    ends' projections ``Pf (B, 3 S, K + 1)``.
+
+    The distance to a segment is convex along a link, so at most its larger value at
+    the ends; ``inner`` is at least ``r`` less the smallest of these over the segments.
+    The point clearance is at least ``min(inner, |s|)`` (``annulus >= |s|``), and before
+    the bulkhead at least ``max(inner, |s|)`` (``L_1 - s > |s|`` there); ``|s|`` along a
+    link that does not meet the bulkhead plane is at least its smaller value at the ends.
+    """
+    d2, _ = _segment_d2(Pf, length, mask)
+    inner = r[:, None] - torch.maximum(d2[..., :-1], d2[..., 1:]).amin(1).sqrt_()
+    s0, s1 = Pf[:, 0, :-1], Pf[:, 0, 1:]
+    plane = torch.where(s0 * s1 > 0, torch.minimum(s0.abs(), s1.abs()), 0.0)
+    return torch.where((s0 < 0) & (s1 < 0), torch.maximum(inner, plane),
+                       torch.minimum(inner, plane))
+
+
+def _sampled(P0: torch.Tensor, dP: torch.Tensor, s: torch.Tensor, length: torch.Tensor,
+             mask: torch.Tensor | None, r: torch.Tensor) -> torch.Tensor:
+    """The smallest point clearance ``(b, K)`` over the samples ``P0 + s dP`` of each
+    link (projections ``P0, dP (b, 3 S, K)``, ``s (n,)``)."""
+    P = torch.addcmul(P0[..., None], dP[..., None], s)  # (b, 3 S, K, n)
+    c = _point_clearance(P.flatten(2), length, mask, r)
+    return c.view(*P0.shape[::2], -1).amin(-1)
+
+
+def _pruned(Pf: torch.Tensor, s: torch.Tensor, length: torch.Tensor,
+            mask: torch.Tensor | None, r: torch.Tensor, half: torch.Tensor) -> torch.Tensor:
+    """:func:`pipe_clearance` sampling only the links that can hold the minimum.
+
+    A link's first sample less ``half`` bounds the minimum from above; a link whose
+    lower bound (:func:`_link_bounds` less ``half``, less a margin over the rounding)
+    is not below the least of these cannot hold it, and is skipped. The link that
+    gives the least bound always holds a value no larger, so it is sampled: the result
+    is the minimum over every link's samples, to the bit.
+    """
+    upper = (_point_clearance(Pf[..., :-1], length, mask, r) - half).amin(-1)
+    margin = 64 * torch.finfo(Pf.dtype).eps * (1 + Pf.abs().amax((1, 2)) + r)
+    todo = _link_bounds(Pf, length, mask, r) - half - margin[:, None] < upper[:, None]
+    b, k = todo.nonzero(as_tuple=True)
+    c = torch.empty(b.shape[0], dtype=Pf.dtype, device=Pf.device)
+    for rows, _ in _blocks(b.shape[0], s.shape[0], length.shape[1]):
+        bb, kk = b[rows], k[rows]
+        P0 = Pf[bb, :, kk]  # (e, 3 S)
+        dP = Pf[bb, :, kk + 1] - P0
+        m = None if mask is None else mask[bb]
+        c[rows] = _sampled(P0[..., None], dP[..., None], s, length[bb], m, r[bb])[:, 0]
+    c -= half[b, k]
+    return torch.full_like(upper, math.inf).scatter_reduce_(0, b, c, "amin")
 
 
 def pipe_clearance(points: torch.Tensor, centerline: torch.Tensor, mask: torch.Tensor | None,
@@ -388,16 +445,11 @@ def pipe_clearance(points: torch.Tensor, centerline: torch.Tensor, mask: torch.T
     r = _as_rows(radius, points)
     fr = _frames(centerline, frames)
     B, K = points.shape[0], points.shape[1] - 1
-    S = fr.length.shape[1]
     s = torch.linspace(0.0, 1.0, samples, dtype=points.dtype, device=points.device)
-    out = torch.empty(B, K, dtype=points.dtype, device=points.device)
-    for rows, _ in _blocks(B, K * samples, S):
-        fb = _Frames(*(v[rows] for v in fr))
-        Pf = _project(points[rows], fb)  # (b, 3 S, F): the frame points, then the samples
-        P = torch.addcmul(Pf[..., :-1, None], Pf[..., 1:, None] - Pf[..., :-1, None], s)
-        c = _point_clearance(P.flatten(2), fb, None if mask is None else mask[rows], r[rows])
-        out[rows] = c.view(-1, K, samples).amin(-1)
-    if certified:
-        out = out - torch.linalg.vector_norm(points[:, 1:] - points[:, :-1], dim=-1) / (
-            2 * (samples - 1))
-    return out.amin(-1)
+    half = torch.linalg.vector_norm(points[:, 1:] - points[:, :-1], dim=-1) / (
+        2 * (samples - 1)) if certified else torch.zeros_like(points[:, 1:, 0])
+    Pf = _project(points, fr)  # (B, 3 S, F): the frame points in every segment's frame
+    if B * K >= _PRUNE_AT:
+        return _pruned(Pf, s, fr.length, mask, r, half)
+    P0 = Pf[..., :-1]
+    return (_sampled(P0, Pf[..., 1:] - P0, s, fr.length, mask, r) - half).amin(-1)
