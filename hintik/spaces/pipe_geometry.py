@@ -131,8 +131,12 @@ class _Rays(NamedTuple):
     neg_qw: torch.Tensor  # -q . w: the slab's near face
     far_qw: torch.Tensor  # L - q . w: its far face
     off_slab: torch.Tensor  # bool: q . w outside [0, L]
-    no_seg: torch.Tensor  # bool: L <= 0, or masked out
     ball_c: torch.Tensor  # |origin - c_k|^2 - r^2: the end balls' constant terms
+    no_cyl: torch.Tensor | None  # bool: L <= 0 (no cylinder; None: every segment has one)
+    masked: torch.Tensor | None  # bool: a masked-out segment (None: none is)
+
+    def rows(self, rows: slice) -> _Rays:
+        return _Rays(*(None if v is None else v[rows] for v in self))
 
 
 def _ray_terms(origin: torch.Tensor, centerline: torch.Tensor, mask: torch.Tensor | None,
@@ -146,11 +150,10 @@ def _ray_terms(origin: torch.Tensor, centerline: torch.Tensor, mask: torch.Tenso
     qb = origin[:, None, :] - centerline  # (B, S + 1, 3)
     rr = (r * r)[:, None, None]
     L = fr.length[..., None]
-    no_seg = L <= 0
-    if mask is not None:
-        no_seg = no_seg | ~mask[..., None]
-    terms = _Rays(q1, q2, q1 * q1 + q2 * q2 - rr, -qw, L - qw, (qw < 0) | (qw > L), no_seg,
-                  _dot(qb, qb)[..., None] - rr)
+    no_cyl = L <= 0
+    masked = None if mask is None or bool(mask.all()) else ~mask[..., None]
+    terms = _Rays(q1, q2, q1 * q1 + q2 * q2 - rr, -qw, L - qw, (qw < 0) | (qw > L),
+                  _dot(qb, qb)[..., None] - rr, no_cyl if bool(no_cyl.any()) else None, masked)
     return terms, torch.cat([fr.axes, qb], dim=1)
 
 
@@ -178,7 +181,8 @@ def _cylinders(P: torch.Tensor, k: _Rays) -> tuple[torch.Tensor, torch.Tensor]:
     hi = torch.minimum(hi, torch.maximum(ta, tb).masked_fill_(flat, math.inf))
     empty |= flat & k.off_slab
     empty |= lo > hi
-    empty |= k.no_seg
+    if k.no_cyl is not None:
+        empty |= k.no_cyl
     return lo.masked_fill_(empty, math.inf), hi.masked_fill_(empty, -math.inf)
 
 
@@ -199,15 +203,18 @@ def _capsules(P: torch.Tensor, dd: torch.Tensor, k: _Rays
     hi_b.masked_fill_(miss, -math.inf)
     lo = torch.minimum(lo, torch.minimum(lo_b[:, :-1], lo_b[:, 1:]))
     hi = torch.maximum(hi, torch.maximum(hi_b[:, :-1], hi_b[:, 1:]))
-    return lo.masked_fill_(k.no_seg, math.inf), hi.masked_fill_(k.no_seg, -math.inf)
+    if k.masked is not None:
+        lo.masked_fill_(k.masked, math.inf)
+        hi.masked_fill_(k.masked, -math.inf)
+    return lo, hi
 
 
 def _chain(t: torch.Tensor, lo: torch.Tensor, hi: torch.Tensor) -> torch.Tensor:
-    """The end of the union of the intervals ``(b, S, R)`` chained to ``t`` ``(b, R)``
+    """The end of the union of the intervals ``(b, S, R)`` chained to ``t >= 0`` ``(b, R)``
     (``t`` if none): at most S passes, fewer once no range moves (the same answer)."""
     eps = _TOL * torch.finfo(t.dtype).eps
     for _ in range(lo.shape[1]):
-        tol = t.abs().nan_to_num_(posinf=0.0).add_(1.0).mul_(eps)
+        tol = t.nan_to_num(posinf=0.0).add_(1.0).mul_(eps)
         reach = torch.where(lo <= (t + tol)[:, None], hi, -math.inf).amax(1)
         nt = torch.maximum(t, reach)
         if torch.equal(nt, t):
@@ -220,30 +227,37 @@ def _cast_block(d: torch.Tensor, M: torch.Tensor, k: _Rays, r: torch.Tensor,
                 s0: torch.Tensor) -> torch.Tensor:
     """The ranges ``(b, R)`` (before the cap at the maximum range) of one block of rays
     ``d (b, R, 3)``; ``s0 (b, 1)`` the origin's signed distance past the bulkhead."""
-    S = k.q1.shape[1]
     dT = d.transpose(1, 2).contiguous()  # (b, 3, R)
     P = torch.bmm(M, dT)  # (b, 4 S + 1, R)
-    dd = (dT * dT).sum(1, keepdim=True)
+    dd = torch.addcmul(torch.addcmul(dT[:, :1] * dT[:, :1], dT[:, 1:2], dT[:, 1:2]),
+                       dT[:, 2:], dT[:, 2:])  # (b, 1, R)
     lo, hi = _capsules(P, dd, k)
     dn = P[:, 0]  # d . u: the bulkhead's normal is the first segment's axis
-    tp = -s0 / torch.where(dn != 0, dn, 1.0)  # the bulkhead crossing
-    # its offset from the mouth, in the first segment's frame (along the axis: 0)
-    h1 = torch.addcmul(k.q1[:, 0], tp, P[:, S])
-    h2 = torch.addcmul(k.q2[:, 0], tp, P[:, 2 * S])
-    in_disc = torch.addcmul(h1 * h1, h2, h2) < (r * r)[:, None]
-    behind = (s0 < 0).expand_as(dn)
+    tp = -s0 / dn  # the bulkhead crossing (only where dn != 0 is it used)
+    behind = s0 < 0
     if bool(behind.any()):
         # the arm's side: never crossing (free for ever), crossing the wall, or entering
         # through the opening, which lies in the first capsule (so its interval holds tp)
         enter = torch.maximum(tp, hi[:, 0])
-        start = torch.where(behind, torch.where(dn > 0, enter, math.inf), 0.0)
+        t = _chain(torch.where(behind, torch.where(dn > 0, enter, math.inf), 0.0), lo, hi)
+        t = torch.where(behind & (dn > 0) & ~_in_opening(P, k, r, tp), tp, t)
     else:
-        start = torch.zeros_like(dn)
-    t = _chain(start, lo, hi)
-    t = torch.where(behind & (dn > 0) & ~in_disc, tp, t)
+        t = _chain(torch.zeros_like(dn), lo, hi)
     # the pipe's side: going back out through the bulkhead plane within the chain
     back = ~behind & (dn < 0) & (tp <= t)
-    return torch.where(back, torch.where(in_disc, math.inf, tp), t)
+    if bool(back.any()):
+        t = torch.where(back, torch.where(_in_opening(P, k, r, tp), math.inf, tp), t)
+    return t
+
+
+def _in_opening(P: torch.Tensor, k: _Rays, r: torch.Tensor, tp: torch.Tensor
+                ) -> torch.Tensor:
+    """``(b, R)`` bool: the ray crosses the bulkhead plane (at ``tp``) inside the opening."""
+    S = k.q1.shape[1]
+    # the crossing's offset from the mouth, in the first segment's frame (along it: 0)
+    h1 = torch.addcmul(k.q1[:, 0], tp, P[:, S])
+    h2 = torch.addcmul(k.q2[:, 0], tp, P[:, 2 * S])
+    return torch.addcmul(h1 * h1, h2, h2) < (r * r)[:, None]
 
 
 def cast_rays_pipe(
@@ -279,8 +293,8 @@ def cast_rays_pipe(
     S = fr.length.shape[1]
     out = torch.empty(B, R, dtype=centerline.dtype, device=centerline.device)
     for rows, cols in _blocks(B, R, S):
-        kb = _Rays(*(v[rows] for v in k))
-        out[rows, cols] = _cast_block(direction[rows, cols], M[rows], kb, r[rows], s0[rows])
+        out[rows, cols] = _cast_block(direction[rows, cols], M[rows], k.rows(rows), r[rows],
+                                      s0[rows])
     mr = torch.as_tensor(max_range, dtype=out.dtype, device=out.device)
     return torch.minimum(out, mr[:, None] if mr.ndim == 1 else mr)
 
