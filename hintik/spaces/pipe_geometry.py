@@ -136,7 +136,7 @@ class _Rays(NamedTuple):
     masked: torch.Tensor | None  # bool: a masked-out segment (None: none is)
 
     def rows(self, rows: slice) -> _Rays:
-        return _Rays(*(None if v is None else v[rows] for v in self))
+        return _Rays._make(None if v is None else v[rows] for v in self)
 
 
 def _ray_terms(origin: torch.Tensor, centerline: torch.Tensor, mask: torch.Tensor | None,
