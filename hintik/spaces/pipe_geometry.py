@@ -25,7 +25,9 @@ where the caller keeps it), so one batched matrix product gives every ray's (or
 point's) coordinates in every frame and the rest is elementwise on ``(b, S, R)``
 arrays; consecutive capsules share their end ball (one ball per centerline point,
 not two per segment); the chain of intervals stops as soon as no ray's range moves;
-and the work runs in blocks of rows and rays that fit the CPU's cache.
+the link clearance samples only the links whose lower bound (from their ends) is
+below the least value found at a link's first sample, which gives the same minimum
+to the bit; and the work runs in blocks of rows and rays that fit the CPU's cache.
 """
 
 from __future__ import annotations
@@ -452,7 +454,9 @@ def pipe_clearance(points: torch.Tensor, centerline: torch.Tensor, mask: torch.T
         frames: as in :func:`cast_rays_pipe`.
 
     Returns:
-        ``(B,)`` [m]; <= 0 where a link touches or crosses a wall.
+        ``(B,)`` [m]; <= 0 where a link touches or crosses a wall. In large batches
+        (``B K >= 64`` links) only the links that can hold the minimum are sampled
+        (:func:`_pruned`); the result is the same, to the bit.
     """
     if samples < 2:
         raise ValueError("pipe_clearance: samples must be >= 2")
