@@ -479,3 +479,33 @@ def test_pruned_link_clearance_is_the_full_minimum_to_the_bit(monkeypatch) -> No
         ref = pipe_frozen.pipe_clearance(pts, *args, samples=samples, certified=certified)
         assert (out[1] - ref).abs().max() < 1e-12
         assert 0.1 < (ref > 0).float().mean() < 0.9
+
+
+def test_clearance_gradients_equal_the_plain_formulation(monkeypatch) -> None:
+    """The start-pose search differentiates the point clearance: the same gradients as
+    the frozen kernel's (finite on the axis and on the centerline, where a distance is
+    0), pruned or not; ray casting runs backward too."""
+    rng = np.random.default_rng(37)
+    pb, o, d = _random_batch(rng, 12, 30)
+    c = pb.centerline
+    x = o[:, None] + torch.tensor(rng.normal(size=(12, 40, 3)) * 0.2)
+    x[:, 0] = c[:, 0] - 0.1 * (c[:, 1] - c[:, 0])  # on the axis, before the bulkhead
+    x[:, 1] = 0.5 * (c[:, 0] + c[:, 1])  # on the centerline
+    args = (c, pb.mask, pb.radius)
+
+    def grad(fn, pts: torch.Tensor) -> torch.Tensor:
+        p = pts.clone().requires_grad_(True)
+        fn(p, *args).sum().backward()
+        assert p.grad is not None
+        return p.grad
+
+    ref = grad(pipe_frozen.pipe_point_clearance, x)
+    got = grad(pipe_point_clearance, x)
+    assert torch.isfinite(got).all() and (got - ref).abs().max() < 1e-12
+    ref = grad(pipe_frozen.pipe_clearance, x[:, :8])
+    for at in (10**9, 0):
+        monkeypatch.setattr(pipe_geometry, "_PRUNE_AT", at)
+        assert (grad(pipe_clearance, x[:, :8]) - ref).abs().max() < 1e-12
+    dd = d.clone().requires_grad_(True)
+    cast_rays_pipe(o, dd, *args, 5.0).clamp_max(5.0).sum().backward()
+    assert dd.grad is not None

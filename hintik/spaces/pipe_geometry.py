@@ -168,7 +168,7 @@ def _cylinders(P: torch.Tensor, k: _Rays) -> tuple[torch.Tensor, torch.Tensor]:
     Bh = torch.addcmul(k.q1 * d1, k.q2, d2)
     disc = torch.addcmul(Bh * Bh, A, k.cyl_c, value=-1)
     # the stable pair of roots k / A, C / k with k = -Bh - sign(Bh) sqrt(disc)
-    kk = disc.clamp_min(0.0).sqrt_().copysign_(Bh).add_(Bh).neg_()
+    kk = -(Bh + disc.clamp_min(0.0).sqrt().copysign(Bh))
     t1 = kk / A
     t2 = torch.div(k.cyl_c, kk).nan_to_num_(nan=0.0, posinf=math.inf, neginf=-math.inf)  # 0 / 0
     lo, hi = torch.minimum(t1, t2), torch.maximum(t1, t2)
@@ -197,8 +197,8 @@ def _capsules(P: torch.Tensor, dd: torch.Tensor, k: _Rays
     lo, hi = _cylinders(P, k)
     hb = P[:, 3 * S:]  # (b, S + 1, R): d . (o - c_k)
     disc = torch.addcmul(hb * hb, dd, k.ball_c, value=-1)
-    sq = disc.clamp_min(0.0).sqrt_()
-    inv = dd.reciprocal().neg_()
+    sq = disc.clamp_min(0.0).sqrt()
+    inv = -dd.reciprocal()
     lo_b, hi_b = (hb + sq).mul_(inv), (hb - sq).mul_(inv)  # (-hb -+ sq) / dd
     miss = disc < 0
     lo_b.masked_fill_(miss, math.inf)
@@ -308,6 +308,13 @@ def _project(points: torch.Tensor, fr: _Frames) -> torch.Tensor:
     return torch.baddbmm(fr.offset[..., None], fr.axes, points.transpose(1, 2), beta=-1)
 
 
+def _sqrt(x: torch.Tensor) -> torch.Tensor:
+    """``sqrt(x)`` of a squared distance, with the gradient 0 (not inf) at 0, as a
+    norm's: ``x`` is raised to the smallest normal number first (no change to any sum
+    with a length)."""
+    return x.clamp_min(torch.finfo(x.dtype).tiny).sqrt()
+
+
 def _segment_d2(P: torch.Tensor, length: torch.Tensor, mask: torch.Tensor | None
                 ) -> tuple[torch.Tensor, torch.Tensor]:
     """From the projections ``P (b, 3 S, N)``: the squared distance to each (masked:
@@ -315,13 +322,12 @@ def _segment_d2(P: torch.Tensor, length: torch.Tensor, mask: torch.Tensor | None
     line ``(b, N)`` [m]."""
     S = length.shape[1]
     pw, p1, p2 = P[:, :S], P[:, S:2 * S], P[:, 2 * S:]
-    d2 = torch.addcmul(p1 * p1, p2, p2)  # squared distance to each axis line
-    radial = d2[:, 0].sqrt()
+    line2 = torch.addcmul(p1 * p1, p2, p2)  # squared distance to each axis line
     along = pw - torch.minimum(pw.clamp_min(0.0), length[..., None])
-    d2.addcmul_(along, along)
+    d2 = torch.addcmul(line2, along, along)
     if mask is not None:
-        d2.masked_fill_(~mask[..., None], math.inf)
-    return d2, radial
+        d2 = d2.masked_fill(~mask[..., None], math.inf)
+    return d2, _sqrt(line2[:, 0])
 
 
 def _point_clearance(P: torch.Tensor, length: torch.Tensor, mask: torch.Tensor | None,
@@ -330,8 +336,8 @@ def _point_clearance(P: torch.Tensor, length: torch.Tensor, mask: torch.Tensor |
     d2, radial = _segment_d2(P, length, mask)
     r = r[:, None]
     s = P[:, 0]  # past the bulkhead: along the first segment from the mouth
-    annulus = torch.hypot(s, (r - radial).clamp_min_(0.0))  # |s| off the opening
-    inner = r - d2.amin(1).sqrt_()
+    annulus = torch.hypot(s, (r - radial).clamp_min(0.0))  # |s| off the opening
+    inner = r - _sqrt(d2.amin(1))
     L1 = length[:, :1]
     return torch.where(s < 0, torch.maximum(inner, torch.minimum(annulus, L1 - s)),
                        torch.minimum(inner, annulus))
@@ -348,7 +354,7 @@ def pipe_free(points: torch.Tensor, centerline: torch.Tensor, mask: torch.Tensor
     d2, radial = _segment_d2(P, fr.length, mask)
     s = P[:, 0]
     on_plane = (s == 0) & (radial < r)
-    return (s < 0) | on_plane | ((s > 0) & (d2.amin(1).sqrt_() < r))
+    return (s < 0) | on_plane | ((s > 0) & (_sqrt(d2.amin(1)) < r))
 
 
 def pipe_point_clearance(points: torch.Tensor, centerline: torch.Tensor,
@@ -397,7 +403,7 @@ def _link_bounds(Pf: torch.Tensor, length: torch.Tensor, mask: torch.Tensor | No
     link that does not meet the bulkhead plane is at least its smaller value at the ends.
     """
     d2, _ = _segment_d2(Pf, length, mask)
-    inner = r[:, None] - torch.maximum(d2[..., :-1], d2[..., 1:]).amin(1).sqrt_()
+    inner = r[:, None] - _sqrt(torch.maximum(d2[..., :-1], d2[..., 1:]).amin(1))
     s0, s1 = Pf[:, 0, :-1], Pf[:, 0, 1:]
     plane = torch.where(s0 * s1 > 0, torch.minimum(s0.abs(), s1.abs()), 0.0)
     return torch.where((s0 < 0) & (s1 < 0), torch.maximum(inner, plane),
@@ -434,8 +440,7 @@ def _pruned(Pf: torch.Tensor, s: torch.Tensor, length: torch.Tensor,
         dP = Pf[bb, :, kk + 1] - P0
         m = None if mask is None else mask[bb]
         c[rows] = _sampled(P0[..., None], dP[..., None], s, length[bb], m, r[bb])[:, 0]
-    c -= half[b, k]
-    return torch.full_like(upper, math.inf).scatter_reduce_(0, b, c, "amin")
+    return torch.full_like(upper, math.inf).scatter_reduce(0, b, c - half[b, k], "amin")
 
 
 def pipe_clearance(points: torch.Tensor, centerline: torch.Tensor, mask: torch.Tensor | None,
