@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -41,7 +41,7 @@ from hintik.online import Command, OnlineIK, Rows
 from hintik.progress import Meter, step_hook
 from hintik.rollout import Outcomes, Recorder, Rollout
 from hintik.sensor import ExploringSensor, Scan
-from hintik.space import Space
+from hintik.space import AnySpace
 from hintik.status import COLLIDED, MAX_STEPS, REASONS, RUNNING, STATUS
 from hintik.world import World, world_of
 
@@ -276,7 +276,7 @@ def _as_theta0(
 
 def simulate(
     arm: Arm,
-    space: Space | list[Space],
+    space: AnySpace | Sequence[AnySpace],
     theta0: Any,
     config: RunConfig | None = None,
     *,
@@ -333,7 +333,7 @@ def simulate(
 
 def _simulate(
     arm: Arm,
-    space: Space | list[Space],
+    space: AnySpace | Sequence[AnySpace],
     theta0: Any,
     config: RunConfig | None,
     *,

@@ -24,7 +24,7 @@ from hintik.geometry import closest_points
 if TYPE_CHECKING:
     from hintik.example32 import Example32Result
     from hintik.result import Episode
-    from hintik.space import Space
+    from hintik.space import AnySpace, Space
 
 __all__ = [
     "check_image_type",
@@ -106,7 +106,7 @@ def _fill(text: str, ax: Any, fontsize: float = _TITLE_PT) -> str:
     return "\n".join(textwrap.fill(line, chars) for line in text.split("\n"))
 
 
-def episode_title(ep: Episode, space: Space, head: str | None = None) -> str:
+def episode_title(ep: Episode, space: AnySpace, head: str | None = None) -> str:
     """``head`` (default: robot, space, controller and hint) over the run's outcome."""
     m = ep.metrics
     hint = f"{ep.hint_name} hint" if ep.hint_name not in ("", "none") else "no hint"

@@ -34,7 +34,8 @@ from hintik.spaces.mesh import Mesh
 from hintik.spaces.pipe import Pipe
 from hintik.world import WallWorld
 
-__all__ = ["Space", "SpaceBatch", "tube", "turtle_centerline", "bundled_spaces", "resolve_space"]
+__all__ = ["AnySpace", "Space", "SpaceBatch", "tube", "turtle_centerline", "bundled_spaces",
+           "resolve_space"]
 
 
 def _spaces_dir() -> Path:
@@ -258,6 +259,11 @@ class Space:
         if self.centerline is None:
             raise SpaceError(f"space {self.name!r} has no centerline")
         return depth_along(self.centerline, points)
+
+
+#: any kind of space: a planar :class:`Space`, a round :class:`~hintik.spaces.pipe.Pipe`,
+#: a triangle :class:`~hintik.spaces.mesh.Mesh` (``kind`` tells them apart)
+AnySpace = Space | Pipe | Mesh
 
 
 def turtle_centerline(

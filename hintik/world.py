@@ -33,7 +33,7 @@ from hintik.errors import ConfigError, SpaceError
 from hintik.geometry import cast_rays, segment_distance, segment_distance2_2d
 from hintik.metrics import clearance
 from hintik.nearest import CriticalPoint, critical_point, pipe_critical_point
-from hintik.spaces.pipe_geometry import cast_rays_pipe, pipe_clearance
+from hintik.spaces.pipe_geometry import cast_rays_pipe, pipe_clearance, pipe_frames
 
 __all__ = ["World", "WallWorld", "PipeWorld", "world_of"]
 
@@ -157,16 +157,28 @@ class PipeWorld(World):
     mask: torch.Tensor | None
     radius: torch.Tensor
     samples: int = 33
+    frames: torch.Tensor | None = None  # pipe_frames(centerline): built once, cut with rows
 
     kind: ClassVar[str] = "pipe"
 
+    def __post_init__(self) -> None:
+        if self.frames is None:
+            object.__setattr__(self, "frames", pipe_frames(self.centerline))
+
     def cast(self, origin: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
         return cast_rays_pipe(origin, direction, self.centerline, self.mask, self.radius,
-                              math.inf)
+                              math.inf, frames=self.frames)
 
     def clearance(self, points: torch.Tensor) -> torch.Tensor:
         return pipe_clearance(points, self.centerline, self.mask, self.radius,
-                              samples=self.samples)
+                              samples=self.samples, frames=self.frames)
+
+    def clearance_many(self, points: torch.Tensor) -> torch.Tensor:
+        # one call over the B K configurations (each row its episode's pipe): the same
+        # values as one call per configuration, and the links are pruned across all K
+        B, K = points.shape[:2]
+        idx = torch.arange(B, device=points.device).repeat_interleave(K)
+        return self.rows(idx).clearance(points.reshape(B * K, *points.shape[2:])).view(B, K)
 
     def critical_point(self, points: torch.Tensor) -> CriticalPoint:
         return pipe_critical_point(points, self.centerline, self.mask, self.radius,

@@ -18,7 +18,7 @@ import torch
 
 from hintik.arm import Arm
 from hintik.errors import ConfigError, HintikError, PoseError, UnknownNameError, one_line
-from hintik.space import Space
+from hintik.space import AnySpace
 
 __all__ = ["Parser", "theta0", "suggested_theta0", "option_help", "dispatch", "with_flags",
            "NAME_FLAGS"]
@@ -67,7 +67,7 @@ def option_help(what: str, choices: Iterable[str], default: str) -> str:
     return f"{what}: {', '.join(sorted(choices))} (default: {default})"
 
 
-def suggested_theta0(arm: Arm, space: Space) -> str:
+def suggested_theta0(arm: Arm, space: AnySpace) -> str:
     """The space's suggested start pose for ``arm`` as ``--theta0`` text [deg].
 
     Raises :class:`PoseError` saying which robots the space has poses for.

@@ -23,8 +23,7 @@ from hintik.planner import PLANNERS, PlannerConfig
 from hintik.plot import check_image_type, plot_episode, plot_hints
 from hintik.plot3d import html_available, plot_episode_3d, write_html
 from hintik.sensor import SensorConfig
-from hintik.space import Space
-from hintik.spaces.pipe import Pipe
+from hintik.space import AnySpace, Space
 from hintik.world import world_of
 
 __all__ = ["add_parser"]
@@ -63,7 +62,7 @@ def _start_pose(text: str, arm: Arm) -> list[float]:
     return theta
 
 
-def _check_start(arm: Arm, space: Space | Pipe, theta: list[float]) -> None:
+def _check_start(arm: Arm, space: AnySpace, theta: list[float]) -> None:
     """Raise :class:`PoseError` if the start pose touches a wall, naming the link."""
     pts = arm.fk(torch.tensor([theta], dtype=torch.float64))[0]  # (F, 3)
     if isinstance(space, Space):
@@ -82,7 +81,7 @@ def _check_start(arm: Arm, space: Space | Pipe, theta: list[float]) -> None:
         )
 
 
-def _theta0(text: str | None, arm: Arm, space: Space, where: str) -> list[float]:
+def _theta0(text: str | None, arm: Arm, space: AnySpace, where: str) -> list[float]:
     """``--theta0``, else the space's suggested pose, checked against the limits and walls.
 
     A suggested pose that does not fit (its count, a limit, a wall) is the space
