@@ -393,6 +393,16 @@ class HintNetwork(nn.Module):
             self.register_buffer(
                 name, torch.tensor(values, dtype=U.dtype, device=U.device), persistent=True
             )
+        self._note_rates()
+        # a loaded state dict may bring other eta, alpha
+        self.register_load_state_dict_post_hook(lambda module, _keys: module._note_rates())
+
+    def _note_rates(self) -> None:
+        """Note, once, what the update needs to know of ``eta, alpha`` on the host: whether
+        any episode has momentum, and whether every ``eta`` is 1 (a product ``1 * x`` is
+        ``x`` exactly, so it is skipped). Read from the buffers (one sync, here only)."""
+        self._momentum = bool((self.alpha != 0).any())
+        self._unit_eta = bool((self.eta == 1.0).all())
 
     @classmethod
     def from_weights(
@@ -457,6 +467,7 @@ class HintNetwork(nn.Module):
         for k in self._STATE:
             setattr(self, k, getattr(self, k)[idx])
         self.batch = int(idx.numel())
+        self._note_rates()
 
     def reset_momentum(self, mask: Tensor | None = None) -> None:
         """Zero the previous steps ``dU, dV, dW`` of eq. (33) (all episodes, or a (B,) mask)."""
@@ -579,25 +590,30 @@ class HintNetwork(nn.Module):
         # eq. (40): X delta_1^T; eq. (39): Z1 delta_2^T; eq. (38): Z2 delta_3^T
         return _Factors((prob.X, d1), (L.Z1, d2), (L.Z2, d3))
 
-    def _take_step(self, step: _Factors, active: Tensor) -> None:
+    def _take_step(self, step: _Factors, active: Tensor, every: bool | None = None) -> None:
         """Eq. (33): ``D(k) = alpha D(k-1) + eta G``, ``weight += D(k)``, on active rows.
 
         ``G = z delta^T`` is applied as a rank-one ``addcmul`` (one pass over each weight
         tensor, no gradient matrix is made). Without momentum (``alpha = 0`` in every
         episode, the ``hint`` default) ``D`` plays no part in the update and is not kept:
         ``dU, dV, dW`` then stay zero.
+
+        ``every``: the caller knows that every row is active (None: test ``active``).
         """
         # an inactive row gets no change (its factors may even be non-finite: where on the
         # small factors, never a multiplication by 0)
-        every = bool(active.all())
+        if every is None:
+            every = bool(active.all())
         a = active[:, None]
         coef = self.eta[:, None] if every else torch.where(a, self.eta[:, None], 0.0)
-        momentum = bool((self.alpha != 0).any())
+        momentum = self._momentum  # noted with the buffers: no sync per iteration
         keep = torch.where(active, self.alpha, 1.0)[:, None, None] if momentum else None
         for w, d, (z, delta) in zip((self.U, self.V, self.W), (self.dU, self.dV, self.dW),
                                     step, strict=True):
             if every:
-                z, g = z[:, :, None], (coef * delta)[:, None, :]
+                # eta = 1 everywhere (the hint default): eta * delta is delta, bit for bit
+                g = delta if self._unit_eta else coef * delta
+                z, g = z[:, :, None], g[:, None, :]
             else:  # eta delta^T, 0 where inactive
                 z = torch.where(a, z, 0.0)[:, :, None]
                 g = torch.where(a, coef * delta, 0.0)[:, None, :]
@@ -685,6 +701,7 @@ class HintNetwork(nn.Module):
         full = tuple(getattr(self, k) for k in self._STATE)
         for k, t in zip(self._STATE, full, strict=True):
             setattr(self, k, t[idx])
+        self._note_rates()
         return full
 
     def _expand(self, idx: Tensor, full: tuple[Tensor, ...]) -> None:
@@ -692,36 +709,40 @@ class HintNetwork(nn.Module):
         for k, t in zip(self._STATE, full, strict=True):
             t[idx] = getattr(self, k)
             setattr(self, k, t)
+        self._note_rates()
 
     def _iterate(self, prob: _Problem, state: list[Tensor], k0: int, k1: int) -> bool:
         """Online iterations ``k0 <= k < k1`` (each: test, then update the running rows).
 
-        ``state`` is ``[Z3, iters, converged, diverged, running]``, updated in place.
-        Returns True when no episode is left running (or the cap ``max_iters`` is hit).
+        ``state`` is ``[Z3, iters, converged, diverged, running]``, updated in place
+        (``Z3`` by replacement). Returns True when no episode is left running (or the cap
+        ``max_iters`` is hit).
         """
         cfg = self.config
         c = self._unit
         max_iters = int(cfg.resolved("max_iters"))  # type: ignore[call-overload]
-        Z3, iters, converged, diverged, running = state
+        _, iters, converged, diverged, running = state
         m = self.m
+        # one row: once it is found running, every row is (no second test in _take_step)
+        every = True if running.shape[0] == 1 else None
         for k in range(k0, k1):
             L = self.layers(prob.X)
-            Z3.copy_(torch.where(running[:, None], L.Z3, Z3))
+            state[0] = torch.where(running[:, None], L.Z3, state[0])
             res = prob.b - _bvec(prob.A, L.Z3)  # [dp - J Z3; P (dtheta_h - Z3)]
             e = _norm(res[:, :m])
             if self.variant == "paper":
                 ok = e <= cfg.tol
             else:
                 ok = (e <= prob.e_lim) & (_norm(res[:, m:]) <= cfg.null_tol / c)
-            # not finite, or too large (a NaN fails every comparison)
-            bad = ~(_norm(L.Z3) <= cfg.max_step / c)
-            diverged |= running & bad
-            converged |= running & ok & ~bad
-            running &= ~(ok | bad)
+            # finite and not too large (a NaN fails every comparison)
+            good = _norm(L.Z3) <= cfg.max_step / c
+            diverged |= running & ~good
+            converged |= running & ok & good
+            running &= good & ~ok
             if k == max_iters or not bool(running.any()):
                 return True
-            self._take_step(self._directions(prob, L), running)
-            iters += running.to(torch.int64)
+            self._take_step(self._directions(prob, L), running, every)
+            iters += running
         return False
 
     def _active(self, active: Tensor | None) -> Tensor:
@@ -732,7 +753,7 @@ class HintNetwork(nn.Module):
                 f"active: expected a ({self.batch},) bool tensor, got "
                 f"{tuple(active.shape)} {active.dtype}"
             )
-        return active.to(self.U.device)
+        return active if active.device == self.U.device else active.to(self.U.device)
 
     # ------------------------------------------------------------------ solve
     @torch.no_grad()
@@ -788,8 +809,7 @@ class HintNetwork(nn.Module):
         if self._iterate(prob, state, 0, 1):  # the first test: most episodes stop here
             return
         running = state[4]
-        n_run = int(running.sum())
-        if self.batch >= 32 and 2 * n_run <= self.batch:
+        if self.batch >= 32 and 2 * int(running.sum()) <= self.batch:
             # few episodes still learn: iterate on those rows only, then put them back
             idx = torch.nonzero(running).squeeze(1)
             full = self._compact(idx)
@@ -824,6 +844,8 @@ class HintNetwork(nn.Module):
         res = prob.b - _bvec(prob.A, step)
         error = torch.where(prob.bad, math.inf, _norm(res[:, : self.m]))
         null_error = torch.where(prob.bad, math.inf, _norm(res[:, self.m :]) * c)
+        if out_dtype == Z3.dtype and out_device == Z3.device:  # the usual case: no copies
+            return NetworkStep(dtheta, iters, error, null_error, converged, diverged, prob.P)
         return NetworkStep(
             dtheta=dtheta.to(dtype=out_dtype, device=out_device),
             iters=iters.to(out_device),

@@ -133,6 +133,39 @@ def test_update_applies_momentum_eq33():
     torch.testing.assert_close(net.W, W0 + d1 + d2, atol=1e-12, rtol=0)
 
 
+@pytest.mark.parametrize("B", [1, 4])
+def test_hint_default_update_equals_autograd_step(B):
+    # eta = 1, alpha = 0 (the hint default): one update is W + G with G from autograd, on
+    # the active rows only (B = 1: the one-row path without the all-active test)
+    dp, dth, J = random_problem(B, seed=30)
+    net = HintNetwork(B, 2, 3, NetworkConfig(), seed=31)
+    w0 = (net.U.clone(), net.V.clone(), net.W.clone())
+    auto = net.grads_autograd(dp, dth, J)
+    active = torch.ones(B, dtype=torch.bool)
+    active[1:2] = False  # B = 4: row 1 frozen
+    net.update(dp, dth, J, active=active)
+    for w, w_0, g in zip((net.U, net.V, net.W), w0, auto, strict=True):
+        expect = torch.where(active[:, None, None], w_0 + g, w_0)
+        torch.testing.assert_close(w, expect, atol=1e-10, rtol=0)
+        assert g.abs().max() > 1e-6
+
+
+def test_loaded_state_brings_its_momentum_eq33():
+    # a network built without momentum, given another's state (alpha = 0.5, eta = 0.3),
+    # updates with eq. (33)'s momentum, as the autograd reference says
+    dp, dth, J = random_problem(2, seed=32)
+    src = HintNetwork(2, 2, 3, NetworkConfig(variant="paper", eta=0.3, alpha=0.5), seed=33)
+    net = HintNetwork(2, 2, 3, NetworkConfig(variant="paper", eta=1.0, alpha=0.0), seed=0)
+    net.load_state_dict(src.state_dict())
+    W0 = net.W.clone()
+    g1 = net.grads_autograd(dp, dth, J).W
+    net.update(dp, dth, J)
+    g2 = net.grads_autograd(dp, dth, J).W
+    net.update(dp, dth, J)
+    d1 = 0.3 * g1
+    torch.testing.assert_close(net.W, W0 + d1 + (0.5 * d1 + 0.3 * g2), atol=1e-12, rtol=0)
+
+
 # ----------------------------------------------------- batch == per episode
 @pytest.mark.parametrize("B", [1, 3, 6, 7])
 @pytest.mark.parametrize("variant", ["hint", "paper"])
