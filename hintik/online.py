@@ -397,14 +397,15 @@ def apply_stage(
 ) -> None:
     """Stage 6: the accepted steps are taken (the robot executes them); psi_j / psi_j,max,
     the entrance and the depth are booked."""
-    if bool(ok.all()):  # every episode takes its step (the common case)
+    every = bool(ok.all())  # every episode takes its step (the common case)
+    if every:
         robot.theta, robot.kin = prop.step.theta, prop.kin
     else:
         robot.theta = torch.where(ok[:, None], prop.step.theta, robot.theta)
         robot.kin = _select_kin(ok, prop.kin, robot.kin)
     robot.length = robot.length + ok
-    robot.psi_ratio = torch.where(ok[:, None], _psi_ratio(fx, robot, prop, win),
-                                  robot.psi_ratio)
+    ratio = _psi_ratio(fx, robot, prop, win)
+    robot.psi_ratio = ratio if every else torch.where(ok[:, None], ratio, robot.psi_ratio)
     if bool(robot.entering.any()):
         robot.entrance_count = robot.entrance_count + robot.entering.long()
         settled = ((dtheta_h.abs().amax(-1) < fx.config.entrance_tol) if dtheta_h is not None
