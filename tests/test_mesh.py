@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import coal
@@ -556,3 +557,27 @@ def test_blocks_cover_every_row_and_triangle_once(device: str) -> None:
             assert n * R * 4 * (ts.stop - ts.start) <= max(
                 mesh_geometry._budget(torch.device(device)), 64 * R * 4)
         assert (seen == 1).all()
+
+
+@pytest.mark.skipif(not trimesh.ray.has_embree, reason="Embree (embreex) is not installed")
+def test_embree_scans_give_the_torch_kernels_ranges() -> None:
+    """A batch of two meshes, sensors inside their ducts and before their mouths: the
+    world's Embree path (trimesh's, hits recomputed in float64) and the torch
+    Moller-Trumbore kernel agree on every ray, hit or miss, to 1e-12 m."""
+    duct = Space.load("mesh_duct")
+    other = mesh_from_pipe(pipe([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.9, 0.4, 0.3]], 0.2))
+    world = Mesh.world_batch([duct, other, duct, other])
+    assert world.rays is not None and world.mesh_id.tolist() == [0, 1, 0, 1]
+    rng = np.random.default_rng(3)
+    mouths = np.array([duct.centerline[0], other.centerline[0]] * 2)
+    axes = np.array([[1.0, 0, 0]] * 4)
+    o = torch.tensor(mouths + axes * rng.uniform(-0.2, 0.3, (4, 1)) + rng.normal(size=(4, 3))
+                     * 0.02)
+    d = torch.tensor(rng.normal(size=(4, 500, 3)) + 2 * axes[:, None])
+    d = d / torch.linalg.vector_norm(d, dim=-1, keepdim=True)
+    fast = world.cast(o, d)
+    ref = replace(world, rays=None).cast(o, d)
+    assert torch.equal(torch.isfinite(fast), torch.isfinite(ref))
+    hit = torch.isfinite(ref)
+    assert int(hit.sum()) > 1000
+    assert float((fast[hit] - ref[hit]).abs().max()) < 1e-12
