@@ -83,6 +83,27 @@ def run_one(
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
+def pinocchio_ms(robot: str) -> float:
+    """[ms] one pinocchio FK + Jacobian call (``computeJointJacobians``, which runs the
+    forward kinematics) for one configuration, median of 2000, in this process; NaN
+    without pinocchio."""
+    try:
+        import pinocchio as pin
+    except ImportError:
+        return math.nan
+    from hintik.arm import resolve_robot
+
+    model = pin.buildModelFromUrdf(str(resolve_robot(robot)))
+    data = model.createData()
+    q = pin.neutral(model)
+    times = []
+    for _ in range(2000):
+        t0 = time.perf_counter()
+        pin.computeJointJacobians(model, data, q)
+        times.append(time.perf_counter() - t0)
+    return 1e3 * sorted(times)[len(times) // 2]
+
+
 def _f(v: float, digits: int = 2) -> str:
     if not math.isfinite(v):
         return "-"
@@ -173,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
                 flush=True,
             )
+    pin_ms = pinocchio_ms(args.robot)
     total = time.perf_counter() - t_all
     load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
 
@@ -210,28 +232,35 @@ def main(argv: list[str] | None = None) -> int:
         "peak resident set of the process (CPU) or peak allocated device memory (CUDA) "
         "[MiB], and its growth during the run; x Jacobian: the step's time over one "
         "pytorch-kinematics Jacobian call (`Arm.jacobian`, FK + `jacobian_tensor`) at the same "
-        "B in the same process; x pinv: over the `pinv` controller's step at the same B.",
+        "B in the same process; x pinv, x hint-pinv: over those controllers' steps at the "
+        "same B; robot ms: the robot side's step alone (`OnlineIK.step`, median); x pinocchio: "
+        "over B pinocchio FK + Jacobian calls (`computeJointJacobians`, one configuration "
+        f"each: {_f(pin_ms, 4)} ms per call, measured in this run; pinocchio has no batch).",
         "",
-        "| B | controller | steps | ms/step | p90 | episode-steps/s | iters/step "
-        "| memory [MiB] | growth [MiB] | Jacobian [ms] | x Jacobian | x pinv |",
-        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| B | controller | steps | ms/step | p90 | robot ms | episode-steps/s | iters/step "
+        "| memory [MiB] | growth [MiB] | Jacobian [ms] | x Jacobian | x pinv | x hint-pinv "
+        "| x pinocchio |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for B in batches:
         ref = results.get(("pinv", B))
+        ref_h = results.get(("hint-pinv", B))
         for c in names:
             r = results[(c, B)]
             if not isinstance(r, dict):
-                lines.append(f"| {B} | `{c}` | {r} |  |  |  |  |  |  |  |  |  |")
+                lines.append(f"| {B} | `{c}` | {r} |" + "  |" * 12)
                 continue
-            x_pinv = (
-                r["step_ms_median"] / ref["step_ms_median"] if isinstance(ref, dict) else math.nan
-            )
+            step = r["step_ms_median"]
+            x_pinv = step / ref["step_ms_median"] if isinstance(ref, dict) else math.nan
+            x_h = step / ref_h["step_ms_median"] if isinstance(ref_h, dict) else math.nan
             lines.append(
-                f"| {B} | `{c}` | {r['steps']} | {_f(r['step_ms_median'])} "
-                f"| {_f(r['step_ms_p90'])} | {_f(r['episode_steps_per_s'], 0)} "
+                f"| {B} | `{c}` | {r['steps']} | {_f(step)} "
+                f"| {_f(r['step_ms_p90'])} | {_f(r.get('robot_step_ms_median', math.nan))} "
+                f"| {_f(r['episode_steps_per_s'], 0)} "
                 f"| {r['nn_iters_median']:g} | {_f(r['peak_mem_mb'], 0)} "
                 f"| {_f(r['peak_mem_delta_mb'], 0)} | {_f(r['jacobian_ms_median'], 3)} "
-                f"| {_f(r['step_ms_median'] / r['jacobian_ms_median'], 0)} | {_f(x_pinv, 1)} |"
+                f"| {_f(step / r['jacobian_ms_median'], 0)} | {_f(x_pinv, 1)} | {_f(x_h, 1)} "
+                f"| {_f(step / (B * pin_ms), 0)} |"
             )
     if notes:
         lines += ["", "Capped or skipped:", ""] + [f"* {n}" for n in notes]
