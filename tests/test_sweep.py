@@ -435,3 +435,23 @@ def test_pipes_sweep_in_batches_of_their_own(tmp_path: Path) -> None:
                           hintik.RunConfig(controller="pinv", max_steps=60)).episode(0)
     assert got.status == ref.status
     np.testing.assert_allclose(got.theta, ref.theta, rtol=0, atol=1e-12)
+
+
+def test_a_sweep_over_spatial_arms_in_pipes_starts_from_the_pipes_poses(tmp_path: Path) -> None:
+    """robot x pipe, no theta0_deg: each episode starts from the pose its pipe suggests
+    for its robot, and runs as ``simulate`` runs it."""
+    cfg = _write(tmp_path / "s.toml",
+                 '[fixed]\nrun.max_steps = 15\ncontroller = "pinv"\n'
+                 '[grid]\nrobot = ["snake", "spatial7"]\nspace = ["pipe_bend30", "pipe_up45"]\n')
+    bs = plan(load_sweep(cfg))
+    eps = [e for b in bs for e in b.episodes]
+    assert len(eps) == 4
+    for e in eps:
+        pose = hintik.Space.load(e.params["space"]).start_poses[e.params["robot"]]
+        assert e.params["theta0_deg"] == [float(v) for v in pose]
+    b = next(b for b in bs if b.robot == "spatial7")
+    got = run_batch(b, keep_rollout=True, threads=1).rollout.episode(0)
+    ref = hintik.simulate(hintik.Arm("spatial7"), b.spaces[0],
+                          np.radians(b.episodes[0].params["theta0_deg"]),
+                          hintik.RunConfig(controller="pinv", max_steps=15)).episode(0)
+    np.testing.assert_allclose(got.theta, ref.theta, rtol=0, atol=1e-12)
