@@ -17,6 +17,7 @@ import torch
 import hintik
 from hintik.errors import ConfigError, SpaceError
 from hintik.loop import RunConfig, simulate
+from hintik.metrics import swept_clearance
 from hintik.nearest import pipe_critical_point
 from hintik.planner import PlannerConfig, new_path, plan_segment, turn_axes
 from hintik.scenarios import START_POSES
@@ -259,3 +260,29 @@ def test_the_critical_point_in_a_straight_pipe_is_the_nearest_solid_point(seed: 
                                   cp.wall_point - 1e-6 * cp.normal], 1), c, None, r)
     inside = pipe_free(cp.point[:, None], c, None, r)[:, 0]
     assert bool((free[inside, 0] & ~free[inside, 1]).all())
+
+
+@pytest.mark.parametrize("kind", ["pipe", "mesh"])
+def test_the_certified_check_between_steps_in_3d(kind: str) -> None:
+    """In a pipe and in a mesh duct, random joint-space motions of spatial7 from the
+    pipe's start pose: the swept bound is at most the clearance of 200 configurations
+    sampled densely along each motion (a lower bound), and a motion that swings a link
+    through the wall while both its ends are clear is found (bound <= 0)."""
+    arm = hintik.Arm("spatial7")
+    space = Space.load("pipe_bend90" if kind == "pipe" else "mesh_duct")
+    th0 = torch.tensor(np.radians(space.start_poses["spatial7"]))
+    rng = np.random.default_rng(1)
+    a = th0 + torch.tensor(rng.normal(size=(16, 7)) * 0.03)
+    b = a + torch.tensor(rng.normal(size=(16, 7)) * 0.3)
+    w = world_of([space] * 16)
+    radius = torch.tensor(arm.sweep_radius)
+    ca, cb = w.clearance(arm.fk(a)), w.clearance(arm.fk(b))
+    sw = swept_clearance(arm.fk, a, b, ca, cb, radius, w)
+    s = torch.linspace(0, 1, 200, dtype=torch.float64)
+    mids = a[:, None] + s[None, :, None] * (b - a)[:, None]
+    dense = w.repeat(200).clearance(arm.fk(mids.transpose(0, 1).reshape(-1, 7))).reshape(200, 16)
+    true_min = dense.amin(0).clamp_min(0)
+    assert bool((sw.lower <= true_min + 1e-12).all())
+    # through the wall: both ends clear, the middle not
+    through = (ca > 0) & (cb > 0) & (dense.amin(0) <= 0)
+    assert bool(through.any()) and bool((sw.lower[through] <= 0).all())
