@@ -581,3 +581,25 @@ def test_embree_scans_give_the_torch_kernels_ranges() -> None:
     hit = torch.isfinite(ref)
     assert int(hit.sum()) > 1000
     assert float((fast[hit] - ref[hit]).abs().max()) < 1e-12
+
+
+def test_the_critical_point_in_a_mesh_is_the_nearest_point_of_the_links_samples() -> None:
+    """The map-aware reference's critical point in a mesh: its distance is the smallest
+    of the samples' distances to the triangles by this module's own point-triangle
+    kernel (trimesh's query finds the same), its wall point lies on the mesh."""
+    duct = Space.load("mesh_duct")
+    world = Mesh.world_batch([duct] * 3)
+    arm = Arm("spatial7")
+    th = torch.tensor(np.radians(duct.start_poses["spatial7"]))[None].repeat(3, 1)
+    th[1:] += torch.tensor(np.random.default_rng(2).normal(size=(2, 7)) * 0.05)
+    pts = arm.fk(th)
+    cp = world.critical_point(pts, samples=9)
+    s = torch.linspace(0, 1, 9, dtype=torch.float64)
+    x = (pts[:, :-1, None] + s[:, None] * (pts[:, 1:, None] - pts[:, :-1, None])).reshape(3, -1, 3)
+    tri = torch.as_tensor(duct.triangles)
+    d = point_triangle_distance(x[:, :, None, :], tri[None, None]).amin(-1)  # (3, N)
+    np.testing.assert_allclose(cp.distance.numpy(), d.amin(-1).numpy(), atol=1e-9)
+    on = point_triangle_distance(cp.wall_point[:, None, :], tri[None]).amin(-1)
+    assert float(on.max()) < 1e-9
+    np.testing.assert_allclose(torch.linalg.vector_norm(cp.point - cp.wall_point, dim=-1),
+                               cp.distance, atol=1e-12)

@@ -36,7 +36,8 @@ the paper names its weaknesses (section 6: the cost of distance computation, lin
 The critical point comes from the simulator's :class:`~hintik.world.World`
 (``World.critical_point``): exact against planar walls, among 33 samples per link in a
 round pipe (the nearer of the pipe wall radially out from the nearest centerline
-point, and the bulkhead's face). For a planar arm J_c's columns are
+point, and the bulkhead's face), and in a mesh among the same samples by trimesh's
+closest-point query. For a planar arm J_c's columns are
 ``z_j x (p_c - p_j)`` with z_j = +-z: joint j sits at frame ``joint_frames[j]`` of
 ``StepInput.points``; the default (frames 1..n, every axis +z) is the layout of the
 bundled planar robots and is checked against the loop's Jacobian at the first step.

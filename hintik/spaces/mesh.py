@@ -38,6 +38,7 @@ import torch
 
 from hintik._io import write_json
 from hintik.errors import OutputError, SpaceError, one_line, shown
+from hintik.nearest import CriticalPoint
 from hintik.spaces.centerline import depth_along
 from hintik.spaces.mesh_geometry import cast_rays_mesh, mesh_clearance, triangle_bounds
 from hintik.spaces.pipe import Pipe, _diameter, _finite, _start_poses
@@ -70,6 +71,8 @@ class MeshWorld(World):
             ``embreex`` package trimesh uses) a scan on the CPU is 30 times faster, and
             trimesh recomputes each hit in float64: the ranges agree with the torch
             kernel's to about 1e-15 m (tested).
+        shapes: the distinct meshes as trimesh objects (for the map-aware ``distance``
+            controller's critical point, by trimesh's closest-point query), or None.
     """
 
     triangles: torch.Tensor
@@ -78,6 +81,7 @@ class MeshWorld(World):
     offsets: torch.Tensor
     mesh_id: torch.Tensor | None = None
     rays: tuple[Any, ...] | None = None
+    shapes: tuple[Any, ...] | None = None
 
     kind: ClassVar[str] = "mesh"
 
@@ -92,6 +96,34 @@ class MeshWorld(World):
         if self.rays is None or self.mesh_id is None or origin.device.type != "cpu":
             return cast_rays_mesh(origin, direction, self.triangles, None, math.inf)
         return _cast_embree(self.rays, self.mesh_id, origin, direction)
+
+    def critical_point(self, points: torch.Tensor, samples: int = 33) -> CriticalPoint:
+        """The critical point among ``samples`` points per link (both ends included): the
+        sample nearest a triangle, and its nearest point on the mesh (trimesh's
+        closest-point query, one call per distinct mesh; CPU)."""
+        if self.shapes is None or self.mesh_id is None:
+            return super().critical_point(points)
+        B = points.shape[0]
+        s = torch.linspace(0.0, 1.0, samples, dtype=points.dtype, device=points.device)
+        x = (points[:, :-1, None] + s[:, None] * (points[:, 1:, None] - points[:, :-1, None])
+             ).reshape(B, -1, 3)
+        xs = x.detach().double().numpy()
+        wall = np.empty_like(xs)
+        ids = self.mesh_id.numpy()
+        for u in np.unique(ids):
+            rows = np.flatnonzero(ids == u)
+            q, _, _ = _trimesh().proximity.closest_point(self.shapes[int(u)],
+                                                         xs[rows].reshape(-1, 3))
+            wall[rows] = q.reshape(len(rows), -1, 3)
+        q = torch.as_tensor(wall, dtype=points.dtype)
+        d = torch.linalg.vector_norm(x - q, dim=-1)
+        k = d.argmin(-1)
+        ar = torch.arange(B)
+        p, w = x[ar, k], q[ar, k]
+        diff = p - w
+        norm = torch.linalg.vector_norm(diff, dim=-1, keepdim=True)
+        normal = torch.where(norm > 1e-12, diff / norm.clamp_min(1e-12), torch.zeros_like(diff))
+        return CriticalPoint(d[ar, k], k // samples, s[k % samples], p, w, normal)
 
     def clearance(self, points: torch.Tensor) -> torch.Tensor:
         """``(B,)`` [m] the exact unsigned distance of the links to the triangles."""
@@ -118,13 +150,21 @@ def _cast_embree(rays: tuple[Any, ...], mesh_id: torch.Tensor, origin: torch.Ten
     return torch.as_tensor(out, dtype=direction.dtype)
 
 
-def _intersectors(meshes: list[Mesh]) -> tuple[Any, ...] | None:
-    """Embree ray intersectors of ``meshes`` (trimesh's), or None without Embree."""
+def _shapes(meshes: list[Mesh]) -> tuple[Any, ...] | None:
+    """``meshes`` as trimesh objects, or None without trimesh."""
     trimesh = _trimesh()
-    if trimesh is None or not getattr(trimesh.ray, "has_embree", False):
+    if trimesh is None:
         return None
-    return tuple(trimesh.Trimesh(vertices=m.vertices, faces=m.faces, process=False).ray
+    return tuple(trimesh.Trimesh(vertices=m.vertices, faces=m.faces, process=False)
                  for m in meshes)
+
+
+def _intersectors(shapes: tuple[Any, ...] | None) -> tuple[Any, ...] | None:
+    """Embree ray intersectors of the trimesh ``shapes``, or None without Embree."""
+    trimesh = _trimesh()
+    if shapes is None or trimesh is None or not getattr(trimesh.ray, "has_embree", False):
+        return None
+    return tuple(s.ray for s in shapes)
 
 
 def _trimesh() -> Any:
@@ -351,14 +391,16 @@ class Mesh:
                              torch.as_tensor(mask, device=device))
         index = torch.tensor([first[id(m)] for m in meshes], device=world.mask.device)
         if len(uniq) == 1:
-            world = replace(world, **{f.name: v.expand(len(meshes), *v.shape[1:])
-                                      for f in fields(world)
-                                      if isinstance(v := getattr(world, f.name), torch.Tensor)})
+            wide: dict[str, Any] = {f.name: v.expand(len(meshes), *v.shape[1:])
+                                    for f in fields(world)
+                                    if isinstance(v := getattr(world, f.name), torch.Tensor)}
+            world = replace(world, **wide)
         else:
             world = as_type(MeshWorld, world.rows(index))
         on_cpu = world.mask.device.type == "cpu"
+        shapes = _shapes(uniq) if on_cpu else None
         return replace(world, mesh_id=index.cpu() if on_cpu else None,
-                       rays=_intersectors(uniq) if on_cpu else None)
+                       rays=_intersectors(shapes), shapes=shapes)
 
     def depth_along(self, points: np.ndarray) -> np.ndarray:
         """Arc length [m] along the centerline of the projection of ``points`` ``(..., 3)``
