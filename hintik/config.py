@@ -42,7 +42,9 @@ class RunConfig:
         eval_block: the simulator certifies the motions against the walls every
             ``eval_block`` control steps, all of them at once (the robot side never sees
             the walls, so nothing it does depends on when): an episode is cut exactly at
-            its first contact, as with 1, the step-by-step check.
+            its first contact, as with 1, the step-by-step check. ``None`` (the default):
+            16 for a batch of fewer than 256 episodes (a step of one episode costs about a
+            tenth less), 1 for larger ones (where it gains nothing: docs/speed.md).
     """
 
     controller: str = "hint-nn"
@@ -62,11 +64,13 @@ class RunConfig:
     guard: bool = True
     seed: int = 0
     scan_memory: bool = False
-    eval_block: int = 1
+    eval_block: int | None = None
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.eval_block, int) and self.eval_block >= 1):
-            raise ConfigError(f"eval_block must be an integer >= 1, got {self.eval_block!r}")
+        if self.eval_block is not None and not (
+                isinstance(self.eval_block, int) and self.eval_block >= 1):
+            raise ConfigError(f"eval_block must be an integer >= 1 or None, got "
+                              f"{self.eval_block!r}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not (
             0 <= self.seed < 2**63
         ):

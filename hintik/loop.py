@@ -218,6 +218,7 @@ def _run(sim: Simulator, ik: OnlineIK, world: WorldState,
                tracking=torch.zeros_like(robot.entering), clearance=world.clearance,
                psi=robot.psi_ratio)
     motions: list[Motion] = []
+    block = cfg.eval_block or (16 if B < 256 else 1)
     for t in range(cfg.max_steps):
         active = ik.state.active
         n_run = int(active.sum())
@@ -228,7 +229,7 @@ def _run(sim: Simulator, ik: OnlineIK, world: WorldState,
         _step(ik, world, rec, motions)
         # the record index at which each episode ended (its later rows repeat this one)
         world.ended = torch.where((world.ended < 0) & ~ik.state.active, t + 1, world.ended)
-        if len(motions) >= cfg.eval_block:
+        if len(motions) >= block:
             _settle(sim, ik, world, rec, motions)
         if on_step is not None:
             on_step(t)
