@@ -224,8 +224,11 @@ def _run(sim: Simulator, ik: OnlineIK, world: WorldState,
         n_run = int(active.sum())
         if n_run == 0:
             break
-        if not motions and 4 * (active.numel() - n_run) >= active.numel():
-            _cut_finished(ik, world, outcomes)  # a quarter of the rows have finished
+        if 4 * (active.numel() - n_run) >= active.numel():  # a quarter have finished:
+            _settle(sim, ik, world, rec, motions)  # their motions certified, then cut out
+            _cut_finished(ik, world, outcomes)
+            if not bool(ik.state.active.any()):
+                break
         _step(ik, world, rec, motions)
         # the record index at which each episode ended (its later rows repeat this one)
         world.ended = torch.where((world.ended < 0) & ~ik.state.active, t + 1, world.ended)
