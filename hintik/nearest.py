@@ -12,7 +12,8 @@ import torch
 
 from hintik.geometry import closest_points
 
-__all__ = ["CriticalPoint", "critical_point", "pipe_critical_point"]
+__all__ = ["CriticalPoint", "critical_point", "pipe_critical_point", "link_samples",
+           "nearest_sample"]
 
 _EPS = 1e-12
 
@@ -113,6 +114,28 @@ def _wall_points(x: torch.Tensor, centerline: torch.Tensor, mask: torch.Tensor |
     return torch.where((d_face < d_wall)[..., None], face, wall)
 
 
+def link_samples(points: torch.Tensor, samples: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """``samples`` points along every link of ``points`` ``(B, F, 3)`` (both ends
+    included): ``(x (B, (F - 1) * samples, 3), s (samples,))``, link by link."""
+    s = torch.linspace(0.0, 1.0, samples, dtype=points.dtype, device=points.device)
+    p0, p1 = points[:, :-1, None, :], points[:, 1:, None, :]
+    return (p0 + s[:, None] * (p1 - p0)).reshape(points.shape[0], -1, 3), s
+
+
+def nearest_sample(x: torch.Tensor, wall: torch.Tensor, s: torch.Tensor) -> CriticalPoint:
+    """The critical point among the link samples ``x`` (:func:`link_samples`) given each
+    sample's nearest solid point ``wall`` (same shape): the sample nearest its own."""
+    d = torch.linalg.vector_norm(x - wall, dim=-1)
+    k = d.argmin(-1)
+    ar = torch.arange(x.shape[0], device=x.device)
+    p, q = x[ar, k], wall[ar, k]
+    diff = p - q
+    norm = torch.linalg.vector_norm(diff, dim=-1, keepdim=True)
+    normal = torch.where(norm > _EPS, diff / norm.clamp_min(_EPS), torch.zeros_like(diff))
+    n = s.numel()
+    return CriticalPoint(d[ar, k], k // n, s[k % n], p, q, normal)
+
+
 def pipe_critical_point(points: torch.Tensor, centerline: torch.Tensor,
                         mask: torch.Tensor | None, radius: torch.Tensor,
                         samples: int = 33) -> CriticalPoint:
@@ -123,17 +146,6 @@ def pipe_critical_point(points: torch.Tensor, centerline: torch.Tensor,
         points: ``(B, F, 3)`` [m] frame origins; centerline ``(B, S + 1, 3)``, mask
             ``(B, S)`` and radius ``(B,)``: the pipe batch (:mod:`hintik.spaces.pipe`).
     """
-    B, F, _ = points.shape
-    s = torch.linspace(0.0, 1.0, samples, dtype=points.dtype, device=points.device)
-    p0, p1 = points[:, :-1, None, :], points[:, 1:, None, :]
-    x = (p0 + s[:, None] * (p1 - p0)).reshape(B, -1, 3)  # (B, (F-1) * samples, 3)
+    x, s = link_samples(points, samples)
     r = radius.to(points.dtype)[:, None, None]
-    wall = _wall_points(x, centerline, mask, r)
-    d = torch.linalg.vector_norm(x - wall, dim=-1)
-    k = d.argmin(-1)
-    ar = torch.arange(B, device=points.device)
-    p, q = x[ar, k], wall[ar, k]
-    diff = p - q
-    norm = torch.linalg.vector_norm(diff, dim=-1, keepdim=True)
-    normal = torch.where(norm > _EPS, diff / norm.clamp_min(_EPS), torch.zeros_like(diff))
-    return CriticalPoint(d[ar, k], k // samples, s[k % samples], p, q, normal)
+    return nearest_sample(x, _wall_points(x, centerline, mask, r), s)

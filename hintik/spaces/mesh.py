@@ -38,7 +38,7 @@ import torch
 
 from hintik._io import write_json
 from hintik.errors import OutputError, SpaceError, one_line, shown
-from hintik.nearest import CriticalPoint
+from hintik.nearest import CriticalPoint, link_samples, nearest_sample
 from hintik.spaces.centerline import depth_along
 from hintik.spaces.mesh_geometry import cast_rays_mesh, mesh_clearance, triangle_bounds
 from hintik.spaces.pipe import Pipe, _diameter, _finite, _start_poses
@@ -103,10 +103,7 @@ class MeshWorld(World):
         closest-point query, one call per distinct mesh; CPU)."""
         if self.shapes is None or self.mesh_id is None:
             return super().critical_point(points)
-        B = points.shape[0]
-        s = torch.linspace(0.0, 1.0, samples, dtype=points.dtype, device=points.device)
-        x = (points[:, :-1, None] + s[:, None] * (points[:, 1:, None] - points[:, :-1, None])
-             ).reshape(B, -1, 3)
+        x, s = link_samples(points, samples)
         xs = x.detach().double().numpy()
         wall = np.empty_like(xs)
         ids = self.mesh_id.numpy()
@@ -115,15 +112,7 @@ class MeshWorld(World):
             q, _, _ = _trimesh().proximity.closest_point(self.shapes[int(u)],
                                                          xs[rows].reshape(-1, 3))
             wall[rows] = q.reshape(len(rows), -1, 3)
-        q = torch.as_tensor(wall, dtype=points.dtype)
-        d = torch.linalg.vector_norm(x - q, dim=-1)
-        k = d.argmin(-1)
-        ar = torch.arange(B)
-        p, w = x[ar, k], q[ar, k]
-        diff = p - w
-        norm = torch.linalg.vector_norm(diff, dim=-1, keepdim=True)
-        normal = torch.where(norm > 1e-12, diff / norm.clamp_min(1e-12), torch.zeros_like(diff))
-        return CriticalPoint(d[ar, k], k // samples, s[k % samples], p, w, normal)
+        return nearest_sample(x, torch.as_tensor(wall, dtype=points.dtype), s)
 
     def clearance(self, points: torch.Tensor) -> torch.Tensor:
         """``(B,)`` [m] the exact unsigned distance of the links to the triangles."""
