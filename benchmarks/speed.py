@@ -37,6 +37,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run from a checkout
 
+from hintik.arm import resolve_robot  # noqa: E402
 from hintik.scenarios import START_POSES  # noqa: E402
 
 CONTROLLERS = ("pinv", "dls", "nullspace", "hint-pinv", "hint-nn", "hint-nn-paper", "distance")
@@ -91,8 +92,6 @@ def pinocchio_ms(robot: str) -> float:
         import pinocchio as pin
     except ImportError:
         return math.nan
-    from hintik.arm import resolve_robot
-
     model = pin.buildModelFromUrdf(str(resolve_robot(robot)))
     data = model.createData()
     q = pin.neutral(model)
