@@ -359,6 +359,9 @@ def _limits(movable: list[Any], where: str) -> tuple[np.ndarray, np.ndarray]:
             hi = math.inf if lim.upper is None else float(lim.upper)
         if math.isnan(lo) or math.isnan(hi):
             raise RobotError(f"{where}: joint {j.name!r}: a limit is not a number")
+        if lo == math.inf or hi == -math.inf:
+            raise RobotError(f"{where}: joint {j.name!r}: limits [{lo}, {hi}] leave the joint "
+                             "no finite position")
         if lo > hi:
             raise RobotError(f"{where}: joint {j.name!r}: lower limit {lo} > upper limit {hi}")
         lower.append(lo)

@@ -131,6 +131,7 @@ URDF_CASES = [
     Case("axis NaN", _bad_joint("1 0 0", "0 nan 1", "-1", "1"), ("'bad'", "axis")),
     Case("limit NaN", _bad_joint("1 0 0", "0 0 1", "nan", "1"), ("'bad'", "limit")),
     Case("limits reversed", _bad_joint("1 0 0", "0 0 1", "1", "-1"), ("'bad'", "limit")),
+    Case("limits both infinite", _bad_joint("1 0 0", "0 0 1", "inf", "inf"), ("'bad'", "limits")),
     Case("undefined link", robot(joint("j1", "a", "ghost")), ("'ghost'",)),
     Case("joint twice", robot(joint("j1", "a", "b"), joint("j1", "b", "c")), ("twice",)),
     Case("link twice", robot(links=("a", "a")), ("twice",)),
