@@ -56,6 +56,14 @@ def test_a_planar_hint_for_a_spatial_arm_is_one_clear_error() -> None:
 
 
 def test_a_spatial_batch_runs_each_episode_as_alone() -> None:
+    """An episode in a batch runs as it does alone, to rounding.
+
+    Bitwise equality holds where the BLAS computes a matrix the same in any batch (it
+    did on the Xeon machines this was written on); on others (an AMD EPYC's MKL) the
+    batch changes the last bit of some products, and an episode whose rollout amplifies
+    rounding (pipe 6: the snake's 32-joint entrance) drifts as it would from a start
+    moved by 1e-15 rad. So each episode's gap to its run alone is bounded by 1e-10, or by
+    ten times the gap a 1e-15 rad change of its start makes, where that is larger."""
     arm = hintik.Arm("snake")
     spaces, th = _batch("snake")
     pick = [0, 3, 6]
@@ -63,6 +71,11 @@ def test_a_spatial_batch_runs_each_episode_as_alone() -> None:
     both = simulate(arm, [spaces[i] for i in pick], th[pick], cfg)
     for k, i in enumerate(pick):
         one = simulate(arm, spaces[i], th[i], cfg).episode(0)
+        nudged = th[i].copy()
+        nudged[5] += 1e-15
+        ulp = simulate(arm, spaces[i], nudged, cfg).episode(0)
         ep = both.episode(k)
         assert ep.status == one.status
-        np.testing.assert_allclose(ep.theta, one.theta, rtol=0, atol=1e-10)
+        T = min(len(ulp.theta), len(one.theta))
+        bound = max(1e-10, 10 * float(np.abs(ulp.theta[:T] - one.theta[:T]).max()))
+        np.testing.assert_allclose(ep.theta, one.theta, rtol=0, atol=bound)
