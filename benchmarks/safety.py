@@ -149,9 +149,10 @@ def run(args: Any) -> None:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         if new:
             w.writeheader()
+        arms = args.arms.split(",")
         for first in range(0, per_arm, args.batch):
             for k, robot in enumerate(ARMS):
-                if (robot, first) in done:
+                if robot not in arms or (robot, first) in done:
                     continue
                 count = min(args.batch, per_arm - first)
                 w.writerows(run_group(Arm(robot), k, first, count, names, args))
@@ -183,15 +184,22 @@ hintik as it was); bottom, the default now.
   `Seen`, reason `clearance`): the robot keeps the hit points of its last scans (one per
   segment, as many as its links can still be beside) and refuses a step that brings a
   link within one ray spacing (`max_range * step`, 26 mm) of one of them.
-* **Starts inside the mouth** (left): the path starts at the end-effector, inside, so
+* **Starts inside the mouth** (right): the path starts at the end-effector, inside, so
   the part of the arm between the real mouth and the path's start is watched by neither
   the cone (arc > 0) nor the opening (arc = 0), and the walls behind the end-effector
   are outside every scan (+-60 deg ahead). A link crossing the mouth beside it, or
-  swinging through it during the entrance, touches a wall's end. Not fixed: two attempts
-  (the cone extended behind the start over the part of the arm in line with the path;
-  links crossing the start within their cone angle) stopped half of the bundled suite at
-  its mouth. It needs the robot to know where the mouth is (a scan behind, or the
-  operator's word).
+  swinging through it during the entrance, touched a wall's end (65 of the 2,800 episodes
+  of the run of 2026-12-15, all inside starts). Two attempts at it through the cone (the
+  cone extended behind the start; links crossing the start within their cone angle)
+  stopped half of the bundled suite at its mouth. Fix (sensor and scan memory): one
+  survey all round at the start (`sensor.survey = 2 pi`, 360 rays), whose hits the scan
+  memory keeps all episode long. From inside, its rays hit the inner faces of the walls
+  up to a few millimetres from their ends (1 deg apart at 0.3-0.5 m), so the clearance
+  of one ray spacing (26 mm) keeps the links off the ends; the 65 episodes rerun stop
+  `clearance` (64) or `cone` (1) with no contact. The memory's test stays exact but
+  tests only the 48 points nearest the arm while it moves less than their margin
+  (`hintik/seen.py`), which made a group of 100 `planar3` episodes 2.4 times faster
+  (43 -> 18 s) with the same steps.
 
 **Depth.** On the first 300 draws (100 per arm) the default's median depth went from
 1.38 m before to 1.29 m (`distance`: 1.66 m; 0.83 -> 0.78 of it): the corridor stops
@@ -368,6 +376,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", default="docs", help="folder of safety.csv / safety.md")
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     ap.add_argument("--batch", type=int, default=100, help="episodes per simulate call")
+    ap.add_argument("--arms", default=",".join(ARMS),
+                    help="run only these arms' episodes (the draws stay those of the full "
+                    "run: several processes can share the work, each with its own --out, "
+                    "and their csv files be joined)")
     ap.add_argument("--max-steps", type=int, default=2000)
     ap.add_argument("--substeps", type=int, default=4)
     ap.add_argument("--report", action="store_true", help="only write safety.md from the csv")

@@ -15,7 +15,8 @@ class Rows:
     Every field holds one row per episode of the batch: a tensor (its first dimension),
     an object with ``rows(index)`` returning the kept rows (:class:`~hintik.arm.Kinematics`,
     :class:`~hintik.planner.Path`), an object with an in-place ``keep(index)`` (a
-    controller, a hint generator, the sensor, a cache), or ``None``. Anything else is an
+    controller, a hint generator, the sensor, a cache), a number that is the same for every
+    row, or ``None``. Anything else is an
     error, so a forgotten piece of state cannot silently keep the rows of finished
     episodes.
     """
@@ -24,7 +25,7 @@ class Rows:
         """Keep the rows ``index`` (``(B',)`` long) of every field."""
         for f in fields(self):  # type: ignore[arg-type]
             v = getattr(self, f.name)
-            if v is None:
+            if v is None or isinstance(v, (int, float)):  # none, or one for every row
                 continue
             if isinstance(v, torch.Tensor):
                 setattr(self, f.name, v[index])

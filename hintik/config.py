@@ -88,6 +88,10 @@ class RunConfig:
         (``planner.corridor = cone_margin``: a segment the latest scan shows blocked within
         the corridor the links need is shortened or a ``dead_end``, a turn sharper than the
         longest link can follow is a ``sharp_turn``) and the scan memory (the guard keeps
-        every link off the wall points the recent scans hit: ``clearance``)."""
+        every link off the wall points the recent scans hit: ``clearance``), with a survey
+        all round at the start (``sensor.survey = 2 pi``: the walls beside and behind
+        where the arm starts, the mouth's when it starts inside, are in that memory all
+        episode long)."""
+        survey = self.sensor.survey if self.sensor.survey is not None else 2 * math.pi
         return replace(self, planner=replace(self.planner, corridor=self.cone_margin),
-                       scan_memory=True)
+                       sensor=replace(self.sensor, survey=survey), scan_memory=True)

@@ -34,7 +34,6 @@ planning stage sets them.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -45,6 +44,7 @@ import torch
 
 from hintik.linalg import damped_pinv
 from hintik.planner import Projection
+from hintik.seen import SeenMemory
 from hintik.status import reason_code
 
 __all__ = ["Candidate", "Limit", "Reach", "JointStep", "JointLimits", "Tracking", "Cone",
@@ -68,8 +68,7 @@ class Candidate:
             where no limit needs it.
         diameter: ``(B,)`` [m] d_r, the space's diameter as the robot knows it.
         joints: ``(B, n + 1, 3)`` [m] the joints and the end-effector after the step.
-        seen: ``(B, P, 3)`` [m] wall points the robot's recent scans hit, ``seen_mask``
-            ``(B, P)`` bool the valid ones (:class:`Seen`); or ``None``.
+        seen: the wall points the robot's scans hit (:class:`Seen`), or ``None``.
     """
 
     dtheta: torch.Tensor
@@ -82,8 +81,7 @@ class Candidate:
     links: Projection | None = None
     diameter: torch.Tensor | None = None
     joints: torch.Tensor | None = None
-    seen: torch.Tensor | None = None
-    seen_mask: torch.Tensor | None = None
+    seen: SeenMemory | None = None
 
     @cached_property
     def largest_step(self) -> torch.Tensor:
@@ -241,19 +239,9 @@ class Seen(Limit):
         self.clearance = clearance
 
     def violated(self, c: Candidate) -> torch.Tensor:
-        if c.joints is None or c.seen is None or c.seen_mask is None:
+        if c.joints is None or c.seen is None:
             return torch.zeros(c.dtheta.shape[0], dtype=torch.bool, device=c.dtheta.device)
-        # |p - a - t d|^2 on (B, P, n) arrays from two batched products (no (B, P, n, 3))
-        a = c.joints[:, :-1]  # (B, n, 3)
-        d = c.joints[:, 1:] - a
-        p = c.seen  # (B, P, 3)
-        rel_d = torch.bmm(p, d.mT) - (a * d).sum(-1)[:, None, :]  # (p - a) . d
-        dd = (d * d).sum(-1)[:, None, :]
-        rel2 = ((p * p).sum(-1)[..., None] - 2 * torch.bmm(p, a.mT)
-                + (a * a).sum(-1)[:, None, :])
-        t = (rel_d / dd.clamp_min(1e-24)).clamp(0, 1)
-        d2 = (rel2 + t * (t * dd - 2 * rel_d)).masked_fill(~c.seen_mask[..., None], math.inf)
-        return d2.flatten(1).amin(-1) < self.clearance ** 2
+        return c.seen.within(c.joints, self.clearance)
 
 
 class Guard:

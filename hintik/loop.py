@@ -76,6 +76,13 @@ class WorldState(Rows):
             return self.sensor.scan(origin, rotation, self.world)
         return self.sensor.scan(origin, rotation, self.world.rows(index), rows=index)
 
+    def survey(self, pose: tuple[torch.Tensor, torch.Tensor]) -> Scan | None:
+        """The start's survey from the sensor pose of every episode (``sensor.survey``;
+        None without one)."""
+        if self.sensor.config.survey is None:
+            return None
+        return self.sensor.survey(*pose, self.world)
+
 
 @dataclass(frozen=True)
 class Simulator:
@@ -373,8 +380,9 @@ def _simulate(
     world = WorldState(rows=torch.arange(B, device=dev), world=wb, clearance=c0,
                        ended=torch.full((B,), -1, device=dev),
                        sensor=ExploringSensor(ik.config.sensor, seed=seed))
-    ik.reset(th, diameter, world.scan(ik.sensor_pose(kinematics=kin)), seed=seed, walls=wb,
-             kinematics=kin)
+    pose = ik.sensor_pose(kinematics=kin)
+    ik.reset(th, diameter, world.scan(pose), seed=seed, walls=wb, kinematics=kin,
+             survey=world.survey(pose) if ik.config.scan_memory else None)
     world.ended = torch.where(ik.state.status != RUNNING, 0, -1)
     rec, outcomes = _run(sim, ik, world, on_step)
     arrays = rec.stack(outcomes.batch, outcomes.ended)

@@ -50,6 +50,7 @@ from hintik.planner import (
     psi_max,
     window,
 )
+from hintik.seen import SeenMemory
 from hintik.sensor import ExploringSensor, Scan, scan_directions
 from hintik.status import BLOCKED, DIVERGED, REACHED, REASONS, RUNNING, STATUS, reason_code
 
@@ -209,9 +210,9 @@ class RobotState(Rows):
         diameter: ``(B,)`` [m] d_r; psi_max: ``(B, n)`` eq. (3); base: ``(B, 3)`` the first joint.
         no_hint: ``(B, n)`` NaN, recorded where no hint is computed.
         controller, hints: the controller and the hint generator (None without hints).
-        seen, seen_mask, seen_count: ``(B, K * H, 3)`` [m] the hit points of the last K
-            scans (H rays each), ``(B, K * H)`` bool valid, ``(B,)`` scans kept so far
-            (the guard's :class:`~hintik.guard.Seen`; None without it).
+        seen: the hit points of the start's survey (kept all episode long) and of the
+            last scans, one per segment the links can still be beside (the guard's
+            :class:`~hintik.guard.Seen`; None without it).
     """
 
     theta: torch.Tensor
@@ -232,9 +233,7 @@ class RobotState(Rows):
     no_hint: torch.Tensor
     controller: Controller
     hints: HintGenerator | None
-    seen: torch.Tensor | None = None
-    seen_mask: torch.Tensor | None = None
-    seen_count: torch.Tensor | None = None
+    seen: SeenMemory | None = None
 
     @property
     def active(self) -> torch.Tensor:
@@ -252,17 +251,9 @@ class RobotState(Rows):
 
     def remember(self, scan: Scan, index: torch.Tensor) -> None:
         """Keep the hits of ``scan`` (of the episodes ``index``) in place of the oldest."""
-        if self.seen is None or self.seen_mask is None or self.seen_count is None:
-            return
-        pts = scan.points.reshape(index.shape[0], -1, 3)
-        hit = scan.hit.reshape(index.shape[0], -1)
-        H = pts.shape[1]
-        K = self.seen.shape[1] // H
-        slot = (self.seen_count[index] % K)[:, None] * H + torch.arange(H, device=index.device)
-        rows = index[:, None].expand(-1, H)
-        self.seen = self.seen.index_put((rows, slot), pts)
-        self.seen_mask = self.seen_mask.index_put((rows, slot), hit)
-        self.seen_count = self.seen_count.index_add(0, index, torch.ones_like(index))
+        if self.seen is not None:
+            self.seen.remember(scan.points.reshape(index.shape[0], -1, 3),
+                               scan.hit.reshape(index.shape[0], -1), index)
 
 
 # ---------------------------------------------------------------- the stages
@@ -374,7 +365,7 @@ def propose_stage(
     pr = project(segs, pts.reshape(B, -1, 3))  # 9 points per link, the tip last
     step = Candidate(dtheta=dth, theta=cand, ee=kin_c.ee, target=target, jacobian=J, dp=dp,
                      out_of_reach=far, links=pr, diameter=robot.diameter, joints=jc,
-                     seen=robot.seen, seen_mask=robot.seen_mask)
+                     seen=robot.seen)
     return Proposal(step=step, kin=kin_c, links=jc, projection=pr, finite=finite)
 
 
@@ -564,7 +555,8 @@ class OnlineIK:
     # ---- the cycle
 
     def reset(self, theta0: torch.Tensor, diameter: Any, scan: Scan, *, seed: Any = None,
-              walls: Any = None, kinematics: Kinematics | None = None) -> None:
+              walls: Any = None, kinematics: Kinematics | None = None,
+              survey: Scan | None = None) -> None:
         """Start a batch at ``theta0`` ``(B, n)`` [rad] in spaces of diameter d_r
         (``(B,)`` or one number) [m], planning the first segment from ``scan`` (taken at
         ``theta0``; a scan showing no way in stops the episode ``blocked``,
@@ -574,6 +566,10 @@ class OnlineIK:
             seed: the controllers' seed (one int, or ``(B,)``); default ``config.seed``.
             walls: only for the map-aware ``distance`` controller (it cheats).
             kinematics: the arm's kinematics at ``theta0``, if already computed.
+            survey: a wider scan taken at ``theta0`` (any directions, for example all
+                round: ``sensor.survey``), whose hits the scan memory keeps all episode
+                long (the walls beside and behind where the arm starts); used only with
+                ``scan_memory``.
         """
         th = theta0
         B, n = th.shape
@@ -589,7 +585,8 @@ class OnlineIK:
         fx = Setup.of(self.arm, self.config, ctrl, dt, dev)
         self._fx = fx
         self._wanted = None
-        self._state = _start(fx, th, diam, ctrl, self.hints, self._heading, kin, scan)
+        self._state = _start(fx, th, diam, ctrl, self.hints, self._heading, kin, scan,
+                             survey)
 
     def step(self, scan: Scan | None = None, theta: torch.Tensor | None = None) -> Command:
         """One control cycle of every running episode.
@@ -633,6 +630,7 @@ def _cycle(fx: Setup, robot: RobotState) -> Command:
 def _start(
     fx: Setup, th: torch.Tensor, diam: torch.Tensor, ctrl: Controller,
     hintgen: HintGenerator | None, sensor: ExploringSensor, kin: Kinematics, scan: Scan,
+    survey: Scan | None = None,
 ) -> RobotState:
     """The state at the start, with the first scan's segment planned."""
     cfg, dev = fx.config, th.device
@@ -658,9 +656,14 @@ def _start(
     if any(isinstance(lim, Seen) for lim in fx.guard.limits):
         K = robot.window.size  # the scans of the segments the links can still be beside
         H = scan.ranges[0].numel()
-        robot.seen = torch.zeros(B, K * H, 3, dtype=th.dtype, device=dev)
-        robot.seen_mask = torch.zeros(B, K * H, dtype=torch.bool, device=dev)
-        robot.seen_count = torch.zeros(B, dtype=torch.long, device=dev)
+        if survey is not None and survey.ranges.shape[0] != B:
+            raise ConfigError(f"OnlineIK.reset: the survey holds {survey.ranges.shape[0]} "
+                              f"episodes, theta0 {B}")
+        robot.seen = SeenMemory.empty(
+            B, K, H, len(fx.frames),
+            survey=None if survey is None else survey.points.reshape(B, -1, 3),
+            survey_hit=None if survey is None else survey.hit.reshape(B, -1),
+            dtype=th.dtype, device=dev)
         robot.remember(scan, torch.arange(B, device=dev))
     return robot
 

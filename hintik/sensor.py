@@ -55,6 +55,13 @@ class SensorConfig:
             (default), ``"y"``, ``"z"``, ``"-x"``, ``"-y"`` or ``"-z"``; most vendor
             URDFs point their tools along z. The sensor frame (X_s forward, Z_s the
             gamma_z sweep axis) is the end link's frame turned by :attr:`mount`.
+        survey: [rad] the sweep of one wider scan taken at the start
+            (:meth:`ExploringSensor.survey`: the same planes and step, gamma_z over
+            ``+-survey / 2``; ``2 pi``: all round), or ``None`` (the default): none.
+            Its hits are the robot's only measurement of the walls beside and behind
+            the end-effector where it starts, those of the mouth it starts inside; the
+            scan memory keeps them for the whole episode
+            (:meth:`~hintik.RunConfig.with_safety` turns it on).
     """
 
     max_range: float = 1.5
@@ -64,6 +71,7 @@ class SensorConfig:
     noise_std: float = 0.0
     min_opening: float = 0.1
     axis: str = "x"
+    survey: float | None = None
 
     def __post_init__(self) -> None:
         if self.axis not in _MOUNTS:
@@ -73,6 +81,10 @@ class SensorConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"sensor.{name} must be a finite positive number, got {v!r}")
+        if self.survey is not None and not (
+                isinstance(self.survey, (int, float)) and 0 < self.survey <= 2 * math.pi):
+            raise ConfigError(f"sensor.survey must be in (0, 2 pi] rad or None, got "
+                              f"{self.survey!r}")
         if self.sweep > 2 * math.pi:
             raise ConfigError(f"sensor.sweep must be at most 2 pi rad, got {self.sweep}")
         if not (math.isfinite(self.noise_std) and self.noise_std >= 0):
@@ -131,8 +143,21 @@ class SensorConfig:
     @property
     def gamma_z(self) -> torch.Tensor:
         """``(Nz,)`` [rad] the sweep angles, symmetric about 0."""
-        k = max(1, int(round(self.sweep / self.step)))
-        return torch.linspace(-self.sweep / 2, self.sweep / 2, k + 1, dtype=torch.float64)
+        return _sweep(self.sweep, self.step)
+
+    @property
+    def survey_gamma_z(self) -> torch.Tensor:
+        """``(Nz',)`` [rad] the survey's sweep angles (empty without a survey); a survey all
+        round does not scan the direction straight behind twice."""
+        if self.survey is None:
+            return torch.zeros(0, dtype=torch.float64)
+        g = _sweep(self.survey, self.step)
+        return g[1:] if self.survey >= 2 * math.pi - 1e-12 else g
+
+
+def _sweep(sweep: float, step: float) -> torch.Tensor:
+    k = max(1, int(round(sweep / step)))
+    return torch.linspace(-sweep / 2, sweep / 2, k + 1, dtype=torch.float64)
 
 
 #: [rad] the gamma_y planes of a spatial arm's scan by default: 25 planes over +-60 deg
@@ -270,10 +295,30 @@ class ExploringSensor:
                 noise depends only on the episode's seed and its count of scans, so an
                 episode scans the same in any batch.
         """
+        return self._scan(origin, rotation, walls, wall_mask, rows, self.config.gamma_z)
+
+    def survey(
+        self,
+        origin: torch.Tensor,
+        rotation: torch.Tensor,
+        walls: torch.Tensor | World,
+        wall_mask: torch.Tensor | None = None,
+    ) -> Scan:
+        """The start's wider scan (``SensorConfig.survey``; the arguments as for
+        :meth:`scan`, the whole batch). Its noise is drawn apart from the scans' (they
+        see the same noise with a survey or without)."""
+        if self.config.survey is None:
+            raise ConfigError("ExploringSensor.survey: sensor.survey is None (no survey)")
+        return self._scan(origin, rotation, walls, wall_mask, None, self.config.survey_gamma_z,
+                          survey=True)
+
+    def _scan(self, origin: torch.Tensor, rotation: torch.Tensor,
+              walls: torch.Tensor | World, wall_mask: torch.Tensor | None,
+              rows: torch.Tensor | None, gamma_z: torch.Tensor, survey: bool = False) -> Scan:
         cfg = self.config
         dt, dev = origin.dtype, origin.device
         gy = cfg.gamma_y.to(dtype=dt, device=dev)
-        gz = cfg.gamma_z.to(dtype=dt, device=dev)
+        gz = gamma_z.to(dtype=dt, device=dev)
         local = scan_directions(gy, gz)  # (Ny, Nz, 3)
         Ny, Nz = local.shape[:2]
         dirs = torch.einsum("bij,yzj->byzi", rotation, local)  # (B, Ny, Nz, 3)
@@ -283,7 +328,9 @@ class ExploringSensor:
         ranges = torch.clamp(r, max=cfg.max_range).reshape(B, Ny, Nz)
         if cfg.noise_std > 0:
             seed = torch.as_tensor(self._seed, dtype=torch.int64, device=dev).reshape(-1)
-            if rows is None:
+            if survey:  # a count of its own (-1): the scans' counts are left as they are
+                count = torch.full((B,), -1, dtype=torch.int64, device=dev)
+            elif rows is None:
                 if self._count is None or self._count.shape[0] != B:
                     self._count = torch.zeros(B, dtype=torch.int64, device=dev)
                 count = self._count
@@ -297,10 +344,10 @@ class ExploringSensor:
             ray = torch.arange(Ny * Nz, dtype=torch.int64, device=dev).reshape(1, Ny, Nz)
             key = (seed * 1_000_003 + count)[:, None, None] * 65_537 + ray
             noise = _gaussian(key).to(dt)
-            if rows is None:
-                self._count = self._count + 1
-            else:
-                self._count = self._count.index_add(0, rows, torch.ones_like(rows))
+            if not survey:
+                assert self._count is not None
+                self._count = (self._count + 1 if rows is None
+                               else self._count.index_add(0, rows, torch.ones_like(rows)))
             returned = ranges < cfg.max_range
             noisy = (ranges + cfg.noise_std * noise).clamp(0.0, cfg.max_range * (1 - 1e-6))
             ranges = torch.where(returned, noisy, ranges)

@@ -185,14 +185,13 @@ def _contacts(robot: str, k: int, episodes: list[int], cfg: RandomTubeConfig | N
     return out
 
 
-@pytest.mark.slow  # 90-180 s on two loaded cores: CI runs it with the slow tests
+@pytest.mark.slow  # about 60 s: CI runs it with the slow tests
 def test_random_episodes_no_contact():
     """A seeded sample of 204 random episodes (68 per bundled planar arm) started just
-    outside the mouth, with the safety settings (``RunConfig.with_safety``): no link
-    touches a wall, by our own brute-force check."""
-    cfg = RandomTubeConfig(p_inside=0.0)
+    inside or just outside the mouth, with the safety settings
+    (``RunConfig.with_safety``): no link touches a wall, by our own brute-force check."""
     sample = [row for k, robot in enumerate(("planar3", "planar4", "planar5"))
-              for row in _contacts(robot, k, list(range(68)), cfg, 600)]
+              for row in _contacts(robot, k, list(range(68)), None, 600)]
     assert len(sample) >= 200
     hit = [(robot, i, f, status) for robot, i, f, status, d2 in sample if d2 <= 0]
     assert hit == []
@@ -200,10 +199,9 @@ def test_random_episodes_no_contact():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="issue 12 not done: from a start inside the mouth a "
-                   "link crosses the mouth beside it (docs/safety.md)")
 def test_random_episodes_inside_no_contact():
-    """Three random episodes started inside the mouth that touched a wall when written."""
+    """Three random episodes started inside the mouth where a link crossed the mouth
+    beside it before the start's survey (``sensor.survey``) was kept in the scan memory."""
     sample = _contacts("planar4", 1, [4, 51, 59], None, 400)
     for robot, i, f, status, d2 in sample:  # every contact is reported
         assert (d2 <= 0) == (status == "collided"), (robot, i, f, status, d2)

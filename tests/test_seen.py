@@ -1,0 +1,136 @@
+"""The scan memory's exact near-set test against brute force, and the start's survey."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from hintik.seen import SeenMemory, point_link_d2
+from hintik.sensor import ExploringSensor, SensorConfig
+
+
+def _brute_d2(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
+    """(B, P) squared point-to-polyline distances, one segment at a time (numpy)."""
+    B, P, _ = points.shape
+    out = np.full((B, P), np.inf)
+    for j in range(joints.shape[1] - 1):
+        a, b = joints[:, j, None], joints[:, j + 1, None]
+        d = b - a
+        t = np.clip(((points - a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-300), 0, 1)
+        e = points - (a + t[..., None] * d)
+        out = np.minimum(out, (e * e).sum(-1))
+    return out
+
+
+def test_point_link_d2_matches_brute_force():
+    g = torch.Generator().manual_seed(0)
+    pts = torch.randn(5, 40, 3, generator=g, dtype=torch.float64)
+    joints = torch.randn(5, 4, 3, generator=g, dtype=torch.float64)
+    joints[0, 2] = joints[0, 1]  # a zero-length link
+    ref = _brute_d2(pts.numpy(), joints.numpy())
+    assert np.allclose(point_link_d2(pts, joints).numpy(), ref, rtol=0, atol=1e-12)
+
+
+def test_within_equals_the_full_check_along_random_walks():
+    """The near-set test answers as testing every point would, step after step, through
+    new scans, row cuts, slow drifts (set kept) and jumps (set renewed)."""
+    rng = np.random.default_rng(1)
+    B, K, H, J, c = 6, 3, 50, 4, 0.05
+    mem = SeenMemory.empty(B, K, H, J, survey=torch.as_tensor(rng.normal(0, 1, (B, 30, 3))),
+                           survey_hit=torch.as_tensor(rng.random((B, 30)) < 0.8), quota=1)
+    pts_all, mask_all = mem.points.numpy().copy(), mem.mask.numpy().copy()
+    joints = rng.normal(0, 0.6, (B, J, 3))
+    rows = np.arange(B)
+    answers = []
+    for step in range(200):
+        if step % 25 == 0:  # a scan for half the rows
+            idx = rows[::2]
+            p = rng.normal(0, 1, (len(idx), H, 3))
+            h = rng.random((len(idx), H)) < 0.7
+            mem.remember(torch.as_tensor(p), torch.as_tensor(h),
+                         torch.as_tensor(np.searchsorted(rows, idx)))
+            pts_all, mask_all = mem.points.numpy().copy(), mem.mask.numpy().copy()
+        if step == 120:  # two episodes end: their rows are cut
+            keep = np.array([0, 2, 3, 5])
+            mem.keep(torch.as_tensor(keep))
+            rows, joints = rows[keep], joints[keep]
+            pts_all, mask_all = mem.points.numpy().copy(), mem.mask.numpy().copy()
+        jump = step % 40 == 39
+        joints = joints + rng.normal(0, 0.3 if jump else 0.02, joints.shape)
+        got = mem.within(torch.as_tensor(joints), c).numpy()
+        d2 = np.where(mask_all, _brute_d2(pts_all, joints), np.inf)
+        assert np.array_equal(got, d2.min(-1) < c ** 2), step
+        answers.append(got)
+    answers = np.concatenate(answers)
+    assert answers.any() and not answers.all()  # both answers were tested
+
+
+def test_survey_all_round():
+    """A survey all round scans each direction once, and sees the walls behind."""
+    cfg = SensorConfig(survey=2 * math.pi)
+    gz = cfg.survey_gamma_z
+    assert gz.numel() == 360 and math.isclose(float(gz[-1] - gz[0]), 2 * math.pi - cfg.step)
+    # a sensor facing +x between two walls that end 0.2 m behind it
+    walls = torch.tensor([[[[-0.2, 0.3, 0.0], [3.0, 0.3, 0.0]],
+                           [[-0.2, -0.3, 0.0], [3.0, -0.3, 0.0]]]], dtype=torch.float64)
+    sens = ExploringSensor(cfg)
+    sv = sens.survey(torch.zeros(1, 3, dtype=torch.float64),
+                     torch.eye(3, dtype=torch.float64)[None], walls)
+    hits = sv.points[sv.hit][:, :2]
+    assert float(hits[:, 0].min()) == pytest.approx(-0.2, abs=0.01)  # the mouth's wall ends
+    # the forward scan never sees behind
+    fw = sens.scan(torch.zeros(1, 3, dtype=torch.float64),
+                   torch.eye(3, dtype=torch.float64)[None], walls)
+    assert float(fw.points[fw.hit][:, 0].min()) > 0
+
+
+def test_survey_setting_checked():
+    from hintik.errors import ConfigError
+    with pytest.raises(ConfigError, match="sensor.survey"):
+        SensorConfig(survey=7.0)
+    with pytest.raises(ConfigError, match="no survey"):
+        ExploringSensor(SensorConfig()).survey(torch.zeros(1, 3), torch.eye(3)[None],
+                                               torch.zeros(1, 1, 2, 3))
+
+
+def test_a_point_outside_the_near_set_is_caught_when_the_arm_comes_to_it():
+    """Q = 1: the near point on one side, the next 0.25 m away on the other. The arm moves
+    0.22 m toward the second: farther than the slack (0.25 - c), so the set is renewed
+    and the contact is seen (a slack of 0.25 would have missed it)."""
+    c = 0.05
+    pts = torch.tensor([[[0.0, 0.2, 0.0], [0.0, -0.25, 0.0]]], dtype=torch.float64)
+    mem = SeenMemory.empty(1, 1, 2, 2, quota=1)
+    mem.remember(pts, torch.ones(1, 2, dtype=torch.bool), torch.tensor([0]))
+    arm = torch.tensor([[[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]], dtype=torch.float64)
+    assert not bool(mem.within(arm, c))
+    assert float(mem.slack) == pytest.approx(0.25 - c)
+    moved = arm + torch.tensor([0.0, -0.22, 0.0], dtype=torch.float64)
+    assert bool(mem.within(moved, c))
+
+
+def test_with_safety_surveys_all_round_unless_told_otherwise():
+    from hintik.config import RunConfig
+    assert RunConfig().sensor.survey is None
+    assert RunConfig().with_safety().sensor.survey == pytest.approx(2 * math.pi)
+    told = RunConfig(sensor=SensorConfig(survey=math.pi)).with_safety()
+    assert told.sensor.survey == pytest.approx(math.pi) and told.scan_memory
+
+
+def test_a_survey_of_another_batch_is_one_clear_error():
+    import hintik
+    from hintik.config import RunConfig
+    from hintik.errors import ConfigError
+    arm = hintik.Arm("planar3")
+    ik = hintik.OnlineIK(arm, RunConfig().with_safety())
+    th = torch.tensor([[0.5, -0.5, 0.2]] * 2, dtype=torch.float64)
+    walls = torch.tensor([[[[1.0, 0.4, 0.0], [4.0, 0.4, 0.0]],
+                           [[1.0, -0.4, 0.0], [4.0, -0.4, 0.0]]]] * 2, dtype=torch.float64)
+    sens = ExploringSensor(ik.config.sensor)
+    origin, rot = ik.sensor_pose(th)
+    scan = sens.scan(origin, rot, walls)
+    survey = sens.survey(origin[:1], rot[:1], walls[:1])
+    with pytest.raises(ConfigError, match="survey holds 1 episodes, theta0 2"):
+        ik.reset(th, 0.8, scan, survey=survey)
