@@ -35,6 +35,12 @@ class RunConfig:
             * sensor.step``) from the wall points of the robot's recent scans
             (``clearance``; hint controllers, with the cone). Off by default for now:
             :meth:`with_safety` turns it on with the planner's corridor.
+        locate_mouth: the cone and the opening start where the first scan and the survey
+            put the mouth (:func:`hintik.online.mouth_arc`: the nearest wall hit ahead
+            within a diameter of the way in), not at the path's start: from a start
+            outside, the links may swing in front of the mouth (free space the scans saw;
+            the scan memory keeps them off its walls). Off by default for now;
+            :meth:`with_safety` turns it on with the scan memory.
         guard: apply the guard (``tracking``, ``joint_step``, ``joint_limit``, ``cone``);
             ``False`` runs a controller as it is, ended only by reach, divergence,
             collision or the step limit: how the paper's variants are measured.
@@ -64,6 +70,7 @@ class RunConfig:
     guard: bool = True
     seed: int = 0
     scan_memory: bool = False
+    locate_mouth: bool = False
     eval_block: int | None = None
 
     def __post_init__(self) -> None:
@@ -94,4 +101,5 @@ class RunConfig:
         episode long)."""
         survey = self.sensor.survey if self.sensor.survey is not None else 2 * math.pi
         return replace(self, planner=replace(self.planner, corridor=self.cone_margin),
-                       sensor=replace(self.sensor, survey=survey), scan_memory=True)
+                       sensor=replace(self.sensor, survey=survey), scan_memory=True,
+                       locate_mouth=True)

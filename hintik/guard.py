@@ -17,7 +17,8 @@ episode is that of the first limit in the list it violates.
   ``tol`` from p_d;
 * :class:`Cone` (``cone``): eq. (3) generalised. A link of length a_j pivoting on the
   path at psi_j,max reaches ``d_r / 2`` from it, so every point of a link past the mouth
-  (arc > 0) must stay within ``margin * d_r / 2`` of the planned path;
+  (arc > 0, or past the mouth the scans located: ``RunConfig.locate_mouth``) must stay
+  within ``margin * d_r / 2`` of the planned path;
 * :class:`Opening` (``cone`` too: the mouth is the base of the first cone): a link that
   crosses the mouth (the path's start) must cross it within ``margin * d_r / 2`` of the
   start, through the opening, not beside the tube where only the walls' backs are.
@@ -69,6 +70,9 @@ class Candidate:
         diameter: ``(B,)`` [m] d_r, the space's diameter as the robot knows it.
         joints: ``(B, n + 1, 3)`` [m] the joints and the end-effector after the step.
         seen: the wall points the robot's scans hit (:class:`Seen`), or ``None``.
+        mouth: ``(B,)`` [m] the arc along the path where the scans put the mouth
+            (``RunConfig.locate_mouth``; :class:`Cone` and :class:`Opening` start there),
+            or ``None``: at the path's start.
     """
 
     dtheta: torch.Tensor
@@ -82,6 +86,7 @@ class Candidate:
     diameter: torch.Tensor | None = None
     joints: torch.Tensor | None = None
     seen: SeenMemory | None = None
+    mouth: torch.Tensor | None = None
 
     @cached_property
     def largest_step(self) -> torch.Tensor:
@@ -92,6 +97,12 @@ class Candidate:
     def tracking_error(self) -> torch.Tensor:
         """``(B,)`` [m] |p_d - p| after the step."""
         return torch.linalg.vector_norm(self.target - self.ee, dim=-1)
+
+    def past_mouth(self, arc: torch.Tensor) -> torch.Tensor:
+        """``arc`` (``(B, ...)``) less the mouth's arc: > 0 past the mouth."""
+        if self.mouth is None:
+            return arc
+        return arc - self.mouth.reshape(-1, *([1] * (arc.dim() - 1)))
 
     def link_fields(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``arc``, ``side`` and ``dist`` of the link points, each ``(B, n, K)``."""
@@ -189,7 +200,7 @@ class Cone(Limit):
         arc, _, dist = c.link_fields()
         assert c.diameter is not None
         lim = self.margin * c.diameter[:, None] / 2
-        return (dist.masked_fill(arc <= 0, 0.0).amax(-1) > lim).any(-1)
+        return (dist.masked_fill(c.past_mouth(arc) <= 0, 0.0).amax(-1) > lim).any(-1)
 
 
 class Opening(Limit):
@@ -215,6 +226,7 @@ class Opening(Limit):
         arc, side, dist = c.link_fields()
         assert c.diameter is not None
         lim = self.margin * c.diameter[:, None] / 2
+        arc = c.past_mouth(arc)
         a0, a1 = arc[..., :-1], arc[..., 1:]
         crosses = (a0 <= 0) != (a1 <= 0)
         f = (-a0 / torch.where(crosses, a1 - a0, torch.ones_like(a0))).clamp(0, 1)

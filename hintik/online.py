@@ -213,6 +213,8 @@ class RobotState(Rows):
         seen: the hit points of the start's survey (kept all episode long) and of the
             last scans, one per segment the links can still be beside (the guard's
             :class:`~hintik.guard.Seen`; None without it).
+        mouth: ``(B,)`` [m] the arc along the path where the first scans put the mouth
+            (:func:`mouth_arc`; None: at the path's start).
     """
 
     theta: torch.Tensor
@@ -234,6 +236,7 @@ class RobotState(Rows):
     controller: Controller
     hints: HintGenerator | None
     seen: SeenMemory | None = None
+    mouth: torch.Tensor | None = None
 
     @property
     def active(self) -> torch.Tensor:
@@ -365,7 +368,7 @@ def propose_stage(
     pr = project(segs, pts.reshape(B, -1, 3))  # 9 points per link, the tip last
     step = Candidate(dtheta=dth, theta=cand, ee=kin_c.ee, target=target, jacobian=J, dp=dp,
                      out_of_reach=far, links=pr, diameter=robot.diameter, joints=jc,
-                     seen=robot.seen)
+                     seen=robot.seen, mouth=robot.mouth)
     return Proposal(step=step, kin=kin_c, links=jc, projection=pr, finite=finite)
 
 
@@ -665,6 +668,30 @@ def _start(
             survey_hit=None if survey is None else survey.hit.reshape(B, -1),
             dtype=th.dtype, device=dev)
         robot.remember(scan, torch.arange(B, device=dev))
+    if cfg.locate_mouth:
+        robot.mouth = mouth_arc([scan] if survey is None else [scan, survey], kin.ee,
+                                path.dirs[:, 0], diam)
     return robot
+
+
+def mouth_arc(scans: list[Scan], start: torch.Tensor, way: torch.Tensor,
+              diameter: torch.Tensor) -> torch.Tensor:
+    """``(B,)`` [m] where the scans put the mouth along the way in: the nearest wall hit
+    ahead of ``start`` (``(B, 3)``, the path's start) along the unit ``way`` ``(B, 3)``
+    (its first segment) within one diameter of that line; 0 where none is (the mouth is
+    then taken at the start, as without it).
+
+    From a start outside, that hit is the rim of the mouth; from inside, a wall beside
+    the start (with the survey, right beside it: the arc is about 0). Until the links
+    pass it they are in front of the mouth, in the free space the scans saw, kept off
+    the walls by the scan memory; the cone and the opening start there."""
+    pts = torch.cat([s.points.reshape(start.shape[0], -1, 3) for s in scans], 1)
+    hit = torch.cat([s.hit.reshape(start.shape[0], -1) for s in scans], 1)
+    rel = pts - start[:, None]
+    a = (rel * way[:, None]).sum(-1)
+    r = torch.linalg.vector_norm(rel - a[..., None] * way[:, None], dim=-1)
+    near = hit & (a > 0) & (r <= diameter[:, None])
+    m = a.masked_fill(~near, math.inf).amin(-1)
+    return torch.where(torch.isfinite(m), m, torch.zeros_like(m))
 
 

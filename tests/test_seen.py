@@ -134,3 +134,60 @@ def test_a_survey_of_another_batch_is_one_clear_error():
     survey = sens.survey(origin[:1], rot[:1], walls[:1])
     with pytest.raises(ConfigError, match="survey holds 1 episodes, theta0 2"):
         ik.reset(th, 0.8, scan, survey=survey)
+
+
+def _tube(mouth_x: float, half: float = 0.3) -> torch.Tensor:
+    return torch.tensor([[[[mouth_x, half, 0.0], [4.0, half, 0.0]],
+                          [[mouth_x, -half, 0.0], [4.0, -half, 0.0]]]], dtype=torch.float64)
+
+
+@pytest.mark.parametrize("mouth_x", [0.05, 0.2, 0.45])
+def test_mouth_arc_outside_is_where_the_rim_is(mouth_x):
+    """From a start outside on the axis, the mouth is where the walls begin (to within
+    the ray spacing at that range, 1 deg)."""
+    from hintik.online import mouth_arc
+    sens = ExploringSensor(SensorConfig(survey=2 * math.pi))
+    o, R = torch.zeros(1, 3, dtype=torch.float64), torch.eye(3, dtype=torch.float64)[None]
+    walls = _tube(mouth_x)
+    scans = [sens.scan(o, R, walls), sens.survey(o, R, walls)]
+    m = mouth_arc(scans, o, torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64),
+                  torch.tensor([0.6], dtype=torch.float64))
+    assert mouth_x <= float(m) <= mouth_x + math.hypot(mouth_x, 0.3) * math.radians(1) * 4
+
+
+def test_mouth_arc_inside_is_the_start_and_without_walls_zero():
+    from hintik.online import mouth_arc
+    sens = ExploringSensor(SensorConfig(survey=2 * math.pi))
+    o, R = torch.zeros(1, 3, dtype=torch.float64), torch.eye(3, dtype=torch.float64)[None]
+    way = torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64)
+    d = torch.tensor([0.6], dtype=torch.float64)
+    walls = _tube(-0.3)
+    m = mouth_arc([sens.scan(o, R, walls), sens.survey(o, R, walls)], o, way, d)
+    assert 0 < float(m) < 0.01  # the wall beside the start
+    far = _tube(3.0) + torch.tensor([0.0, 5.0, 0.0], dtype=torch.float64)  # nothing ahead
+    assert float(mouth_arc([sens.survey(o, R, far)], o, way, d)) == 0.0
+
+
+def test_a_start_outside_goes_in_where_the_cone_at_its_start_stopped_it():
+    """planar4, random episode 23 (started 0.22 m before the mouth): with the cone at the
+    path's start a middle joint swinging level with it beside the tube stopped the
+    entrance (``cone``, depth 0); from the located mouth it goes in, touching nothing."""
+    import sys
+    from dataclasses import replace
+    from pathlib import Path
+
+    from hintik.arm import Arm
+    from hintik.config import RunConfig
+    from hintik.loop import simulate
+    from hintik.random_tubes import random_episode
+    sys.path.insert(0, str(Path(__file__).parent))
+    from independent import episode_clearance  # an evaluation of its own
+    arm = Arm("planar4")
+    sp, th = random_episode(arm, None, np.random.default_rng([1, 23]))
+    safe = RunConfig(max_steps=700).with_safety()
+    at_start = simulate(arm, sp, th, replace(safe, locate_mouth=False), seeds=[23])
+    located = simulate(arm, sp, th, safe, seeds=[23])
+    assert (at_start.status[0], at_start.reason[0]) == ("blocked", "cone")
+    assert located.episode(0).summary()["depth_m"] > 1.0
+    c = episode_clearance(located.joints[0, : int(located.length[0]) + 1], sp.walls)
+    assert c.clear, c
