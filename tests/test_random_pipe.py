@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hintik.errors import ConfigError
-from hintik.spaces.random_pipe import (RandomPipeConfig, _segment_distance, random_pipe)
+from hintik.spaces.random_pipe import RandomPipeConfig, _segment_distance, random_pipe
 
 
 def _brute_distance(p0, p1, q0, q1, k=400):
