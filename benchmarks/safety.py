@@ -208,6 +208,18 @@ within `w`. Counting only the hits on the turn's inner side (where the link bows
 1.34 m but let four dead-end contacts back in (10 of 300), so the stricter rule stays.
 The issue's 90 % target is not met on these tubes, nor was it before (83 %).
 
+**Where the depth is lost** (the 2,800-episode run of 2026-12-15, `hint-nn` against
+`distance` on the same tubes): 62 % of the depth missing in all (574 of 926 m) is in
+episodes stopped `cone`, and 316 m of that in 235 episodes stopped at the mouth (depth
+< 5 cm), 218 of them started outside it. There the path starts at the end-effector,
+outside, and the cone counts every link point past that start (arc > 0) as inside the
+tube: during the entrance a middle joint swings up to the plane of the path's start
+beside the tube (planar4 r23: 1.19 m to the side of the path, the cone allows 0.35 m)
+and the guard stops it. Those points are in free space the survey has seen, not in the
+tube; a cone that applies only to points past the real mouth (from the survey's wall
+ends) would recover them (0.78 -> at most 0.84 of `distance` if they went as deep as
+it). Not done yet.
+
 **The bundled suite** (`benchmarks/suite.py --controllers hint-nn,hint-pinv --seeds 0`):
 0 collisions; 68 of its 72 rows are unchanged to the printed digits, the four dead-end
 rows changed: planar3-deadend stops at 1.05 m instead of 1.10 m (both controllers;
