@@ -53,6 +53,9 @@ _LAZY = {
     "RandomTubeConfig": "hintik.random_tubes",
     "random_episode": "hintik.random_tubes",
     "start_pose": "hintik.random_tubes",
+    "random_pipe": "hintik.spaces.random_pipe",
+    "RandomPipeConfig": "hintik.spaces.random_pipe",
+    "random_pipe_episode": "hintik.spaces.random_pipe",
 }
 
 __all__ = [

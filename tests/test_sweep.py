@@ -409,6 +409,24 @@ def test_random_tube_sampler_draws_random_episodes_and_runs_them_as_simulate_doe
         np.testing.assert_allclose(got.theta, ref.theta, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow  # a start pose by L-BFGS per pipe
+def test_random_tube_sampler_draws_random_pipes_for_a_spatial_robot() -> None:
+    """For a spatial robot ``tube.random_seed`` draws a random 3-D pipe and its start
+    pose (``random_pipe_episode(arm, seed)``'s)."""
+    from hintik.spaces.random_pipe import random_pipe_episode
+    spec = parse_sweep({
+        "sweep": {"samples": 1, "sample_seed": 2},
+        "fixed": {"robot": "spatial7", "controller": "hint-pinv", "run": {"max_steps": 5}},
+        "random": {"tube": {"random_seed": {"randint": [0, 10**6]}}},
+    })
+    [batch] = plan(spec)
+    [e] = batch.episodes
+    p, th = random_pipe_episode(hintik.Arm("spatial7"), seed=e.params["tube.random_seed"])
+    assert batch.spaces[0].kind == "pipe"
+    np.testing.assert_array_equal(batch.spaces[0].centerline, p.centerline)
+    np.testing.assert_allclose(np.radians(e.params["theta0_deg"]), th, rtol=0, atol=1e-9)
+
+
 def test_ids_of_sweeps_without_the_later_settings_are_unchanged() -> None:
     """An episode id hashes every setting; ``tube.random_seed``, added later, only where
     it is set, so the ids (and the resume) of earlier sweep files stay as they were."""

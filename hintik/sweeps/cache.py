@@ -12,6 +12,7 @@ import torch
 from hintik.arm import Arm, bundled_robots
 from hintik.errors import ConfigError
 from hintik.random_tubes import random_episode
+from hintik.spaces.random_pipe import random_pipe_episode
 from hintik.space import Space
 
 __all__: list[str] = []
@@ -54,10 +55,13 @@ class _Cache:
 
     def random_episode(self, robot: str, seed: int) -> tuple[Any, np.ndarray]:
         """The random tube and start pose [deg] of :func:`~hintik.random_tubes.random_episode`
-        for ``robot`` from ``seed`` (the tube named ``random-<seed>``)."""
+        for a planar ``robot`` from ``seed`` (the tube named ``random-<seed>``), or for a
+        spatial one the random pipe of :func:`~hintik.spaces.random_pipe.random_pipe_episode`."""
         key = (robot, int(seed))
         if key not in self.randoms:
-            sp, th = random_episode(self.arm(robot), seed=int(seed), name=f"random-{seed}")
+            arm = self.arm(robot)
+            draw = random_episode if arm.is_planar else random_pipe_episode
+            sp, th = draw(arm, seed=int(seed), name=f"random-{seed}")
             self.randoms[key] = (sp, np.degrees(th))
         return self.randoms[key]
 
