@@ -12,8 +12,8 @@ import torch
 from hintik.arm import Arm, bundled_robots
 from hintik.errors import ConfigError
 from hintik.random_tubes import random_episode
-from hintik.spaces.random_pipe import random_pipe_episode
 from hintik.space import Space
+from hintik.spaces.random_pipe import random_pipe_episode
 
 __all__: list[str] = []
 
