@@ -273,6 +273,29 @@ def by_start(rows: list[dict[str, str]]) -> list[str]:
     return out
 
 
+def by_arm(rows: list[dict[str, str]]) -> list[str]:
+    """Markdown lines: per arm and start, the median depth of each controller over
+    ``distance``'s on the same tubes."""
+    dist = {(r["arm"], r["episode"]): float(r["depth_m"]) for r in rows
+            if r["controller"] == "distance"}
+    names = [n for n in dict.fromkeys(r["controller"] for r in rows) if n != "distance"]
+    out = ["| arm | start | episodes | median depth of `distance` [m] | "
+           + " | ".join(f"`{n}` [m] (ratio)" for n in names) + " |",
+           "|---|---|---|---|" + "---|" * len(names)]
+    for arm in dict.fromkeys(r["arm"] for r in rows):
+        for where in ("inside", "outside"):
+            rr = [r for r in rows if r["arm"] == arm and r["start"] == where]
+            ref = _median([dist[(r["arm"], r["episode"])] for r in rr
+                           if r["controller"] == "distance"])
+            cells = []
+            for n in names:
+                d = _median([float(r["depth_m"]) for r in rr if r["controller"] == n])
+                cells.append(f"{d:.2f} ({d / ref:.2f})")
+            n_ep = sum(r["controller"] == "distance" for r in rr)
+            out.append(f"| {arm} | {where} | {n_ep} | {ref:.2f} | " + " | ".join(cells) + " |")
+    return out
+
+
 def _draw(ax: Any, ro: Any, space: Space, title: str) -> None:
     """One episode of a figure: walls, the arm every tenth of the run, the plan, the
     contact (:func:`hintik.plot.draw_episode`)."""
@@ -371,7 +394,7 @@ def report(out: Path, elapsed: float, compare: list[str] | None = None) -> None:
         "(independent check)`: a brute-force distance between every link and every wall at "
         "every recorded pose and poses interpolated between them (this script, no hintik "
         "geometry). Depth: along the tube's axis from the start.", "",
-        *summary(rows), "", *by_start(rows), "",
+        *summary(rows), "", *by_start(rows), "", *by_arm(rows), "",
         f"![worst cases](safety_worst.png): the {len(worst)} `hint-nn` episodes of least "
         f"clearance ({', '.join(worst)}), rerun alone: walls black, arm every tenth of the "
         "run (dark to light), the plan red.", "",
