@@ -163,7 +163,7 @@ def run(args: Any) -> None:
 DIAGNOSIS = """## The collision classes and what changed
 
 ![classes](safety_classes.png): top, before (`planner.corridor=None`, `scan_memory=False`:
-hintik as it was); bottom, the default now.
+hintik's defaults); bottom, `RunConfig().with_safety()`.
 
 * **Dead ends** (the issue's five of six). When the scan shows the cap closer than the
   maximum range, the sensor's heading falls back to the rays long enough to hold a
