@@ -369,3 +369,23 @@ def test_a_suggested_start_pose_that_does_not_fit(tmp_path: Path, capsys, pose, 
     space = write(tmp_path, "posed.json", json.dumps(data).encode())
     rc, _, err = run_cli(capsys, "run", "planar3", space)
     assert_bad_input(rc, err, "posed.json", "start_poses['planar3']", "--theta0", *needles)
+
+
+def test_safe_runs_with_the_safety_settings(capsys) -> None:
+    """``--safe`` is ``RunConfig.with_safety()``: the same episode as simulate with it."""
+    import numpy as np
+
+    import hintik
+    rc, out, err = run_cli(capsys, "run", "planar3", "planar3-deadend", START, "--safe",
+                           "--max-steps", "300", "--json")
+    assert rc == 0, err
+    got = json.loads(out.strip().splitlines()[-1])
+    th = np.radians([float(v) for v in START.split("=", 1)[1].split(",")])
+    ref = hintik.simulate(hintik.Arm("planar3"), hintik.Space.load("planar3-deadend"), th,
+                          hintik.RunConfig(max_steps=300).with_safety()).episode(0).summary()
+    plain = hintik.simulate(hintik.Arm("planar3"), hintik.Space.load("planar3-deadend"), th,
+                            hintik.RunConfig(max_steps=300)).episode(0).summary()
+    assert (got["status"], got["reason"], got["steps"]) == (ref["status"], ref["reason"],
+                                                            ref["steps"])
+    assert (plain["status"], plain["reason"], plain["steps"]) != (got["status"], got["reason"],
+                                                                  got["steps"])
