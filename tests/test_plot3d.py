@@ -364,7 +364,7 @@ def _arm_pixels(img: np.ndarray) -> np.ndarray:
     return np.abs(img.astype(int) - rgb).max(-1) <= 40
 
 
-@pytest.mark.slow  # about 10 s: Chromium parses plotly.js and draws WebGL on the CPU
+@pytest.mark.slow  # 10-60 s: Chromium parses plotly.js and draws WebGL on the CPU
 def test_page_in_a_headless_browser(tmp_path: Path) -> None:
     """The page loads from the file with no console error and no request off the file;
     its screenshot shows the arm (pixels of its colour, gone when the arm trace is
@@ -376,7 +376,9 @@ def test_page_in_a_headless_browser(tmp_path: Path) -> None:
             pytest.fail("no Chromium on PATH in CI (.ci/run installs Debian's chromium)")
         pytest.skip("no Chromium on PATH (apt-get install chromium)")
     p = write_html(REACH, PIPE, tmp_path / "r.html").resolve()
-    with Browser(exe, 1200, 900) as b:
+    # a liveness guard, not a measure: the page took 40 s to load on a loaded 2-core
+    # AMD EPYC VM (10 s on the Xeon this was written on)
+    with Browser(exe, 1200, 900, timeout=180.0) as b:
         b.open(p.as_uri())
         assert b.evaluate(f"!!({_GD} && {_GD}._fullLayout)")
         shown = _arm_pixels(b.screenshot())
