@@ -39,7 +39,10 @@ class RunConfig:
             put the mouth (:func:`hintik.online.mouth_arc`: the nearest wall hit ahead
             within a diameter of the way in), not at the path's start: from a start
             outside, the links may swing in front of the mouth (free space the scans saw;
-            the scan memory keeps them off its walls). Off by default for now;
+            the scan memory keeps them off its walls). It needs the start's survey
+            (``sensor.survey``): without one the mouth stays at the path's start, since
+            the forward scan alone cannot tell a start inside from one outside. Off by
+            default for now;
             :meth:`with_safety` turns it on with the scan memory.
         guard: apply the guard (``tracking``, ``joint_step``, ``joint_limit``, ``cone``);
             ``False`` runs a controller as it is, ended only by reach, divergence,

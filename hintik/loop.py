@@ -382,7 +382,8 @@ def _simulate(
                        sensor=ExploringSensor(ik.config.sensor, seed=seed))
     pose = ik.sensor_pose(kinematics=kin)
     ik.reset(th, diameter, world.scan(pose), seed=seed, walls=wb, kinematics=kin,
-             survey=world.survey(pose) if ik.config.scan_memory else None)
+             survey=(world.survey(pose) if ik.config.scan_memory or ik.config.locate_mouth
+                     else None))
     world.ended = torch.where(ik.state.status != RUNNING, 0, -1)
     rec, outcomes = _run(sim, ik, world, on_step)
     arrays = rec.stack(outcomes.batch, outcomes.ended)

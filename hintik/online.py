@@ -571,8 +571,8 @@ class OnlineIK:
             kinematics: the arm's kinematics at ``theta0``, if already computed.
             survey: a wider scan taken at ``theta0`` (any directions, for example all
                 round: ``sensor.survey``), whose hits the scan memory keeps all episode
-                long (the walls beside and behind where the arm starts); used only with
-                ``scan_memory``.
+                long (the walls beside and behind where the arm starts), and that
+                ``locate_mouth`` needs; used only with ``scan_memory`` or ``locate_mouth``.
         """
         th = theta0
         B, n = th.shape
@@ -668,9 +668,11 @@ def _start(
             survey_hit=None if survey is None else survey.hit.reshape(B, -1),
             dtype=th.dtype, device=dev)
         robot.remember(scan, torch.arange(B, device=dev))
-    if cfg.locate_mouth:
-        robot.mouth = mouth_arc([scan] if survey is None else [scan, survey], kin.ee,
-                                path.dirs[:, 0], diam)
+    if cfg.locate_mouth and survey is not None:
+        # the forward scan alone cannot tell a start inside from one outside (its first
+        # hits beside the way lie ahead of an inside start): without a survey the mouth
+        # stays at the path's start
+        robot.mouth = mouth_arc([scan, survey], kin.ee, path.dirs[:, 0], diam)
     return robot
 
 

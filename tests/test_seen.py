@@ -191,3 +191,20 @@ def test_a_start_outside_goes_in_where_the_cone_at_its_start_stopped_it():
     assert located.episode(0).summary()["depth_m"] > 1.0
     c = episode_clearance(located.joints[0, : int(located.length[0]) + 1], sp.walls)
     assert c.clear, c
+
+
+def test_without_a_survey_the_mouth_stays_at_the_paths_start():
+    """``locate_mouth`` without ``sensor.survey`` changes nothing: the forward scan's
+    first hits beside an inside start lie ahead of it, not at a mouth."""
+    from dataclasses import replace
+
+    from hintik.arm import Arm
+    from hintik.config import RunConfig
+    from hintik.loop import simulate
+    from hintik.random_tubes import random_episode
+    arm = Arm("planar4")
+    sp, th = random_episode(arm, None, np.random.default_rng([1, 23]))
+    base = RunConfig(max_steps=60)
+    a = simulate(arm, sp, th, replace(base, locate_mouth=True), seeds=[23])
+    b = simulate(arm, sp, th, base, seeds=[23])
+    assert a.status == b.status and np.array_equal(a.theta, b.theta)
