@@ -116,14 +116,14 @@ class SeenMemory(Rows):
 
     def _renew(self, idx: torch.Tensor, joints: torch.Tensor, clearance: float) -> None:
         """Take the near sets of the rows ``idx`` from all their points at ``joints``."""
-        jt = joints[idx]
-        d2 = point_link_d2(self.points[idx], jt).masked_fill(~self.mask[idx], math.inf)
+        jt, pts = joints[idx], self.points[idx]
+        d2 = point_link_d2(pts, jt).masked_fill(~self.mask[idx], math.inf)
         Q = self.near.shape[1]
         k = min(Q + 1, d2.shape[1])
         vals, order = torch.topk(d2, k, dim=1, largest=False, sorted=True)
         pick = order[:, :Q]
         self.near = self.near.index_put((idx,), torch.gather(
-            self.points[idx], 1, pick[..., None].expand(-1, -1, 3)))
+            pts, 1, pick[..., None].expand(-1, -1, 3)))
         self.near_mask = self.near_mask.index_put((idx,), torch.isfinite(vals[:, :Q]))
         self.ref = self.ref.index_put((idx,), jt)
         # the (Q+1)-th nearest may come this much nearer before it is within the clearance
