@@ -73,9 +73,12 @@ class PlannerConfig:
             ``dead_end``; a straight continuation needs only the standoff), and a turn
             ``phi`` between segments sharper than ``2 asin(corridor d_r / a_max)``, the
             turn at which the longest link, its ends on the two segments, bows to the
-            inner corner of the tube around the path (:func:`max_turn`), is a stop
-            (``sharp_turn``). ``None`` (the default for now): neither check, as before
-            issue 12 and as the paper is written; :meth:`hintik.RunConfig.with_safety`
+            inner corner of the tube around the path (:func:`max_turn`), is not
+            followed: the segment goes on straight ahead, ``standoff`` short of what the
+            scan hit (a dead end's cap, a sharp bend's outer wall), and where that
+            leaves less than a step the episode stops (``sharp_turn``). ``None`` (the
+            default for now): neither check, as before issue 12 and as the paper is
+            written; :meth:`hintik.RunConfig.with_safety`
             turns it on (``cone_margin``).
     """
 
@@ -478,6 +481,17 @@ def plan_segment(
         length = _corridor_length(scan, start, u, length, w)
         sharp = mask & heading.ok & (phi_new.abs() > max_turn(diameter, link_lengths,
                                                               config.corridor))
+        # a turn too sharp to follow: on straight ahead while the scan shows room (a
+        # dead end's cap, or the outer wall of a sharp bend, is approached to the
+        # standoff), then the stop
+        ahead = torch.minimum(
+            torch.full_like(length, config.segment_length),
+            _free_length(scan, start, prev_dir, config.standoff, diameter))
+        on = sharp & ~first & (ahead >= config.step_length)
+        u = torch.where(on[:, None], prev_dir, u)
+        length = torch.where(on, ahead, length)
+        phi_new = phi_new.masked_fill(on, 0.0)
+        sharp = sharp & ~on
     fail = mask & (
         ~heading.ok | (length < config.step_length) | (path.count >= path.lengths.shape[1])
         | sharp

@@ -9,6 +9,7 @@ sampled clearances, and per-episode runs for the batched loop.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -18,9 +19,17 @@ from hintik.arm import Arm
 from hintik.errors import PoseError
 from hintik.loop import RunConfig, simulate
 from hintik.metrics import clearance, swept_clearance
-from hintik.planner import PlannerConfig, append_segment, new_path, psi_max, signed_angle
+from hintik.planner import (
+    PlannerConfig,
+    append_segment,
+    max_turn,
+    new_path,
+    plan_segment,
+    psi_max,
+    signed_angle,
+)
 from hintik.scenarios import START_POSES
-from hintik.sensor import ExploringSensor, SensorConfig, scan_directions
+from hintik.sensor import ExploringSensor, Heading, SensorConfig, scan_directions
 from hintik.space import Space, SpaceBatch, tube, turtle_centerline
 
 T = torch.float64
@@ -217,6 +226,91 @@ def test_centered_segment_ends_on_the_axis_of_a_straight_tube() -> None:
         assert not bool(fail[0])
         end = path.vertices[0, 0] + path.lengths[0, 0] * path.dirs[0, 0]
         assert abs(end[1].item()) < 1e-9, (yaw_deg, end[1].item())
+
+
+def _chord_bow(phi: float, a: float, n: int = 2001) -> float:
+    """The farthest a chord of length ``a`` with its ends on the two legs of a turn by
+    ``phi`` (the path along +x into the vertex at the origin, then at angle ``phi``)
+    strays from the path: brute force over where its back end is and along it."""
+    out = np.array([math.cos(phi), math.sin(phi)])
+    best = 0.0
+    for s1 in np.linspace(0.0, a, n):  # back end at (-s1, 0); front end t along the out leg
+        # |t out + (s1, 0)| = a: t^2 + 2 t s1 cos(phi) + s1^2 - a^2 = 0, the positive root
+        c = s1 * math.cos(phi)
+        t = -c + math.sqrt(max(c * c - s1 * s1 + a * a, 0.0))
+        p0, p1 = np.array([-s1, 0.0]), t * out
+        pts = np.linspace(0, 1, 201)[:, None] * (p1 - p0) + p0
+        d_in = np.hypot(np.maximum(pts[:, 0], 0.0), pts[:, 1])  # to the leg x <= 0, y = 0
+        along = np.maximum(pts @ out, 0.0)
+        d_out = np.linalg.norm(pts - along[:, None] * out, axis=-1)  # to the out leg
+        best = max(best, float(np.minimum(d_in, d_out).max()))
+    return best
+
+
+@pytest.mark.parametrize(("d", "a", "corridor"), [(0.6, 1.0, 0.9), (1.0, 1.5, 0.8),
+                                                  (0.5, 1.25, 1.0), (1.0, 0.75, 0.8)])
+def test_max_turn_is_where_the_longest_link_reaches_the_corridors_inner_corner(
+        d: float, a: float, corridor: float) -> None:
+    """``max_turn``: the sharpest turn at which the longest link, its ends on the two
+    segments, stays inside the corridor (half-width ``corridor d / 2``) around the path;
+    how far the link strays is found by brute force."""
+    got = float(max_turn(torch.tensor([d], dtype=T), torch.tensor([0.3, a], dtype=T),
+                         corridor)[0])
+    w = corridor * d / 2
+
+    def inside(phi: float) -> bool:
+        return _chord_bow(phi, a) <= w
+
+    if corridor * d < a:
+        assert inside(got - 1e-3) and not inside(got + 1e-3)
+    else:  # the corridor is as wide as the link is long: any turn
+        assert got == math.pi and inside(math.pi - 1e-3)
+
+
+def _sharp_heading(turn_deg: float) -> Heading:
+    """A scan's proposal pointing ``turn_deg`` off +x (as a side opening at a cap gives)."""
+    g = torch.tensor([math.radians(turn_deg)], dtype=T)
+    one = torch.ones(1, dtype=torch.bool)
+    return Heading(gamma_y=torch.zeros(1, dtype=T), gamma_z=g,
+                   direction=torch.stack([g.cos(), g.sin(), 0 * g], -1),
+                   opening=torch.tensor([1.0], dtype=T), width=torch.tensor([0.1], dtype=T),
+                   at_max=one, ok=one)
+
+
+@pytest.mark.parametrize(("cap", "expect"), [(None, 0.25), (0.2, 0.1), (0.05, None)])
+def test_a_turn_too_sharp_goes_on_straight_while_the_scan_shows_room(
+        cap: float | None, expect: float | None) -> None:
+    """With the corridor check, a proposal that turns more sharply than ``max_turn`` is not
+    followed: the segment goes on straight ahead, ending ``standoff`` short of what the
+    scan hit (a cap ``cap`` ahead: ``cap - standoff``), and where that leaves less than a
+    step the episode stops ``sharp_turn``. Without the check the proposal is followed."""
+    d, x = 0.6, 1.0
+    length = 6.0 if cap is None else x + cap
+    sp = tube(turtle_centerline((0, 0), 0.0, [(0, length)]), d, cap_end=cap is not None)
+    sensor = ExploringSensor(SensorConfig())
+    sb = SpaceBatch.build(sp, 1)
+    R = torch.eye(3, dtype=T)[None]
+    scan = sensor.scan(torch.tensor([[x, 0.0, 0.0]], dtype=T), R, sb.walls, sb.mask)
+    links = torch.ones(3, dtype=T)
+    assert math.degrees(float(max_turn(sb.diameter, links, 0.9)[0])) < 80.0
+    path = new_path(1, 4, torch.tensor([[x - 0.25, 0.0, 0.0]], dtype=T))
+    path, _ = append_segment(path, PlannerConfig(kind="bisector"), _sharp_heading(0.0), scan,
+                             sb.diameter, torch.tensor([True]))
+    cfg = PlannerConfig(kind="bisector", corridor=0.9)
+    new, fail, sharp = plan_segment(path, cfg, _sharp_heading(80.0), scan, sb.diameter,
+                                    torch.tensor([True]), links)
+    if expect is None:
+        assert bool(fail[0]) and bool(sharp[0]) and int(new.count[0]) == 1
+    else:
+        assert not bool(fail[0]) and int(new.count[0]) == 2
+        np.testing.assert_allclose(new.dirs[0, 1].numpy(), [1.0, 0.0, 0.0], atol=1e-12)
+        assert abs(float(new.lengths[0, 1]) - expect) < 1e-9
+        assert float(new.phi[0, 1]) == 0.0
+    free = replace(cfg, corridor=None)
+    new, fail, _ = plan_segment(path, free, _sharp_heading(80.0), scan, sb.diameter,
+                                torch.tensor([True]), links)
+    assert not bool(fail[0])
+    assert abs(math.degrees(float(new.phi[0, 1])) - 80.0) < 1e-9
 
 
 # ---------------------------------------------------------------- the closed loop
