@@ -102,6 +102,19 @@ def shown(text: object, limit: int = 80) -> str:
     return t if len(t) <= limit else t[: limit - 3] + "..."
 
 
+def shown_path(path: object, limit: int = 80) -> str:
+    """A file's path for a message, at most ``limit`` characters: where it is too long,
+    its folders are cut in the middle, never its name (``/tmp/a/.../bad.json``)."""
+    t = " ".join(str(path).split())
+    if len(t) <= limit:
+        return t
+    head, sep, name = t.rpartition("/")
+    if not sep or len(name) > limit - 8:
+        return "..." + t[len(t) - limit + 3:]
+    keep = limit - len(name) - 5  # head[:keep] + "/.../" + name
+    return f"{head[:keep]}/.../{name}"
+
+
 def one_line(exc: BaseException, limit: int = 300) -> str:
     """An exception's message on one line, cut to ``limit`` characters (its type if empty)."""
     return shown(" ".join(str(exc).split()) or type(exc).__name__, limit)
@@ -126,13 +139,13 @@ def resolve_file(name: object, *, folder: Path, suffix: str, kind: str,
     try:
         if p.suffix.lower() == suffix or p.exists() or len(p.parts) > 1:
             if p.is_dir():
-                raise error(f"{shown(p)}: is a folder, not a {kind} file")
+                raise error(f"{shown_path(p)}: is a folder, not a {kind} file")
             if not p.is_file():
-                raise error(f"{shown(p)}: no such {kind} file")
+                raise error(f"{shown_path(p)}: no such {kind} file")
             return p
     except (OSError, ValueError) as exc:  # a name too long, a NUL byte, ...
         why = getattr(exc, "strerror", None) or exc
-        raise error(f"{shown(p)}: cannot open ({why})") from None
+        raise error(f"{shown_path(p)}: cannot open ({why})") from None
     candidate = folder / f"{name}{suffix}"
     if candidate.is_file():
         return candidate

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 from hintik._io import write_json
-from hintik.errors import SpaceError, resolve_file, shown
+from hintik.errors import SpaceError, resolve_file, shown, shown_path
 from hintik.spaces.centerline import depth_along
 from hintik.spaces.mesh import Mesh
 from hintik.spaces.pipe import Pipe
@@ -194,7 +194,7 @@ class Space:
         key, its file relative to the JSON's folder) a :class:`Mesh` (``kind == "mesh"``).
         """
         p = resolve_space(path)
-        where = shown(p)
+        where = shown_path(p)
         try:
             text = p.read_bytes().decode("utf-8-sig")
         except OSError as exc:

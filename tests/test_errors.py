@@ -387,3 +387,21 @@ def test_singular_start_pose_does_not_crash(planar3: Arm, straight: Space, contr
     r = simulate(planar3, straight, np.zeros(3), RunConfig(controller=controller, max_steps=20))
     assert r.status[0] in ("blocked", "diverged", "max_steps")
     assert_finite_where_run(r)
+
+
+def test_a_long_path_is_cut_in_its_folders_never_its_name(tmp_path: Path) -> None:
+    """A message names the file even where its folders are long (a deep temporary folder,
+    a network share): the middle of the folders goes, the name stays."""
+    from hintik.errors import shown_path
+
+    deep = tmp_path.joinpath(*(["a_long_folder_name"] * 12))
+    deep.mkdir(parents=True)
+    p = write(deep, "bad_space.json", "{not json")
+    assert len(str(p)) > 200
+    with pytest.raises(SpaceError) as exc:
+        Space.load(p)
+    msg = short(exc, "bad_space.json", "not JSON", file=p)
+    assert msg.startswith(str(tmp_path)[:20]) and "/.../" in msg
+    assert shown_path("/x/" + "y" * 200) == "..." + ("/x/" + "y" * 200)[-77:]
+    assert shown_path("short.json") == "short.json"
+    assert len(shown_path("/" + "d/" * 100 + "name.urdf", 60)) == 60

@@ -37,7 +37,7 @@ import numpy as np
 import torch
 
 from hintik._io import write_json
-from hintik.errors import OutputError, SpaceError, one_line, shown
+from hintik.errors import OutputError, SpaceError, one_line, shown, shown_path
 from hintik.nearest import CriticalPoint, link_samples, nearest_sample
 from hintik.spaces.centerline import depth_along
 from hintik.spaces.mesh_geometry import cast_rays_mesh, mesh_clearance, triangle_bounds
@@ -213,7 +213,7 @@ def read_triangles(file: Path, where: str, written: str | None = None
         raise SpaceError(f"{where}: {what}: reading a mesh needs trimesh "
                          "(pip install 'trimesh>=4')")
     if not file.is_file():
-        raise SpaceError(f"{where}: {label}: no such file (in {shown(file.parent, 80)})")
+        raise SpaceError(f"{where}: {label}: no such file (in {shown_path(file.parent, 80)})")
     try:
         m = tm.load(str(file), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many kinds for a bad file
