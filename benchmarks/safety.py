@@ -2,6 +2,7 @@
 
     python benchmarks/safety.py --episodes 10000 --out docs        # the full run
     python benchmarks/safety.py --episodes 300 --out /tmp/safety   # a quick one
+    python benchmarks/safety.py --redo sharp_turn --out docs       # rows that ended so, again
 
 Episodes are split evenly over the bundled planar arms. Episode i of an arm draws its
 tube and start pose with :func:`hintik.random_tubes.random_episode` from the seed
@@ -10,7 +11,9 @@ tube and start pose with :func:`hintik.random_tubes.random_episode` from the see
 episode). Each group's rows are appended to ``safety.csv`` as soon as the group is
 done; a rerun with the same ``--out`` skips the groups already there, so an interrupted
 run loses nothing it finished. ``--report`` (also run at the end) writes
-``safety.md`` and figures of the worst cases of the default controller from the csv.
+``safety.md`` and figures of the worst cases of the default controller from the csv
+(with ``safety_note.md`` of the same folder, if there is one, after its first lines: how
+the rows were run, where the csv does not say).
 
 Every episode's contact is checked twice: by the loop (``collided``, certified swept
 clearance) and here, independently, by a brute-force distance between every link
@@ -49,11 +52,12 @@ COLUMNS = ["arm", "episode", "controller", "features", "start", "diameter", "sta
            "steps", "group_s"]
 
 
-def episodes(arm: Arm, k: int, first: int, count: int, cfg: RandomTubeConfig
-             ) -> tuple[list[Space], np.ndarray]:
-    """The tubes and start poses of episodes ``first .. first + count - 1`` of arm ``k``."""
+def episodes(arm: Arm, k: int, first: int, count: int, cfg: RandomTubeConfig,
+             ids: list[int] | None = None) -> tuple[list[Space], np.ndarray]:
+    """The tubes and start poses of episodes ``first .. first + count - 1`` of arm ``k``
+    (or of the episodes ``ids``)."""
     spaces, poses = [], []
-    for i in range(first, first + count):
+    for i in (ids if ids is not None else range(first, first + count)):
         sp, th = random_episode(arm, cfg, np.random.default_rng([k, i]),
                                 name=f"{arm.name}-r{i}")
         spaces.append(sp)
@@ -99,11 +103,12 @@ def check_episode(arm: Arm, theta: np.ndarray, walls: np.ndarray, substeps: int)
     return min(independent_clearance(pts[i:i + 2000], walls) for i in range(0, len(pts), 2000))
 
 
-def run_group(arm: Arm, k: int, first: int, count: int, names: list[str], args: Any
-              ) -> list[dict[str, Any]]:
-    """Every controller on one group of episodes: the csv rows."""
-    spaces, th0 = episodes(arm, k, first, count, RandomTubeConfig())
-    seeds = list(range(first, first + count))
+def run_group(arm: Arm, k: int, first: int, count: int, names: list[str], args: Any,
+              ids: list[int] | None = None) -> list[dict[str, Any]]:
+    """Every controller on one group of episodes (``first .. first + count - 1``, or
+    ``ids``): the csv rows."""
+    seeds = ids if ids is not None else list(range(first, first + count))
+    spaces, th0 = episodes(arm, k, first, count, RandomTubeConfig(), seeds)
     rows = []
     for name in names:
         base = BEFORE if getattr(args, "before", False) else SAFE
@@ -116,7 +121,7 @@ def run_group(arm: Arm, k: int, first: int, count: int, names: list[str], args: 
             c_ind = check_episode(arm, r.theta[b, : T + 1], spaces[b].walls, args.substeps)
             s = ep.summary()
             rows.append({
-                "arm": arm.name, "episode": first + b, "controller": name,
+                "arm": arm.name, "episode": seeds[b], "controller": name,
                 "features": "+".join(spaces[b].extra["features"]) or "straight",
                 "start": spaces[b].extra["start"], "diameter": spaces[b].diameter,
                 "status": s["status"], "reason": s["reason"],
@@ -125,7 +130,7 @@ def run_group(arm: Arm, k: int, first: int, count: int, names: list[str], args: 
                 "steps": s["steps"], "group_s": wall,
             })
         n_col = sum(1 for e in r.episodes() if e.metrics.collided)
-        print(f"{arm.name} {first:5d}+{count} {name:10s} {wall:7.1f} s, {n_col} collided",
+        print(f"{arm.name} {seeds[0]:5d}+{len(seeds)} {name:10s} {wall:7.1f} s, {n_col} collided",
               file=sys.stderr, flush=True)
     return rows
 
@@ -160,10 +165,41 @@ def run(args: Any) -> None:
                 os.fsync(fh.fileno())
 
 
+def redo(args: Any) -> None:
+    """Rerun, at this revision, every episode whose row in ``safety.csv`` stopped with
+    reason ``args.redo`` (per arm and controller, one batch each), and put the new rows
+    in place of the old (the file is rewritten whole, then renamed over the old one).
+
+    For a change that acts only where a run used to end with that reason (as going on
+    straight where a turn is too sharp acts only where a run used to stop
+    ``sharp_turn``): every other row is what this revision computes too."""
+    path = Path(args.out) / "safety.csv"
+    with path.open() as fh:
+        rows = list(csv.DictReader(fh))
+    names = args.controllers.split(",")
+    todo: dict[tuple[str, str], list[int]] = {}
+    for r in rows:
+        if r["reason"] == args.redo and r["controller"] in names:
+            todo.setdefault((r["arm"], r["controller"]), []).append(int(r["episode"]))
+    new: dict[tuple[str, int, str], dict[str, Any]] = {}
+    for (robot, name), ids in sorted(todo.items()):
+        for i in range(0, len(ids), args.batch):
+            got = run_group(Arm(robot), ARMS.index(robot), 0, 0, [name], args,
+                            ids=ids[i:i + args.batch])
+            new.update({(g["arm"], int(g["episode"]), g["controller"]): g for g in got})
+    tmp = path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        w.writerows(new.get((r["arm"], int(r["episode"]), r["controller"]), r) for r in rows)
+    os.replace(tmp, path)
+    print(f"redid {len(new)} rows ({args.redo})", file=sys.stderr)
+
+
 DIAGNOSIS = """## The collision classes and what changed
 
-![classes](safety_classes.png): top, before (`planner.corridor=None`, `scan_memory=False`:
-hintik's defaults); bottom, `RunConfig().with_safety()`.
+![classes](safety_classes.png): top, before (`RunConfig().without_safety()`: hintik's
+defaults before issue 12); bottom, hintik's defaults now.
 
 * **Dead ends** (the issue's five of six). When the scan shows the cap closer than the
   maximum range, the sensor's heading falls back to the rays long enough to hold a
@@ -176,8 +212,10 @@ hintik's defaults); bottom, `RunConfig().with_safety()`.
   distance the longest link bows following that turn; a scan hit within `w` beside it
   shortens it, and with less than one step left the arm stops `dead_end`. A turn sharper
   than `2 asin(0.9 d_r / a_max)` (the longest link reaches the inner corner of the tube
-  about the path) stops `sharp_turn`. A straight continuation needs only the standoff, so
-  the bundled suite is unchanged but for its dead ends (see the report).
+  about the path) is not followed: the segment goes on straight ahead, `standoff` short
+  of what the scan hit, and the arm stops `sharp_turn` when no step of that is left. A
+  straight continuation needs only the standoff, so the bundled suite is unchanged but
+  for its dead ends (see below).
 * **Links bowing across corners and into walls the plan passes close to** (several bends,
   tight tubes). The cone keeps links within 0.9 d_r/2 of the plan, but the plan is only as
   central as the scan allowed, so a link within its cone can still touch. Fix (guard,
@@ -201,31 +239,51 @@ hintik's defaults); bottom, `RunConfig().with_safety()`.
   (`hintik/seen.py`), which made a group of 100 `planar3` episodes 2.4 times faster
   (43 -> 18 s) with the same steps.
 
-**Depth.** On the first 300 draws (100 per arm) the default's median depth went from
-1.38 m before to 1.29 m (`distance`: 1.66 m; 0.83 -> 0.78 of it): the corridor stops
-some runs `dead_end` in bends where a turned segment has the inner *and* the outer wall
-within `w`. Counting only the hits on the turn's inner side (where the link bows) gave
-1.34 m but let four dead-end contacts back in (10 of 300), so the stricter rule stays.
-The issue's 90 % target is not met on these tubes, nor was it before (83 %).
+**Depth.** The table above says where `hint-nn` stops short of `distance` (which sees the
+walls and uses the tube's whole width). Most of the missing depth is in starts outside
+the mouth, and 274 of the 3,000 `hint-nn` episodes of 2026-12-21 stopped within 5 cm of
+their start (136 `cone`, 85 `tracking`, all but 19 from outside). The mechanisms, each
+seen in reruns of single episodes:
 
-**Where the depth is lost** (the 2,800-episode run of 2026-12-15, `hint-nn` against
-`distance` on the same tubes): 62 % of the depth missing in all (574 of 926 m) is in
-episodes stopped `cone`, and 316 m of that in 235 episodes stopped at the mouth (depth
-< 5 cm), 218 of them started outside it. There the path starts at the end-effector,
-outside, and the cone counts every link point past that start (arc > 0) as inside the
-tube: during the entrance a middle joint swings up to the plane of the path's start
-beside the tube (planar4 r23: 1.19 m to the side of the path, the cone allows 0.35 m)
-and the guard stops it. Those points are in free space the survey has seen, not in the
-tube; a cone that applies only to points past the real mouth (from the survey's wall
-ends) would recover them (0.78 -> at most 0.84 of `distance` if they went as deep as
-it). Not done yet.
+* *The first segment into open space* (`cone` at step 0, 72 outside starts, 47 of them
+  `planar5`; planar5 r1). From outside, rays beside the tube reach the maximum range
+  while those into it hit a cap or a bend, so the bisector of the max-range rays points
+  into the open space beside the tube (planar5 r1: 98 deg off X_e), and the cone around
+  that plan holds links that are not in it. The scan alone cannot tell which gap is the
+  way in; the start pose's X_e (where the operator aims the arm) can, but using it for the
+  first segment changes every run, so it waits for a full rerun.
+* *A folded start* (`tracking` at the start, 85 outside starts; planar3 r71, from
+  [-99.7, -174.8, -57.5] deg: the second link folded back onto the first). The entrance
+  turns the arm toward the hint while it holds the end-effector; from such a pose that
+  self-motion runs into a singular configuration, the end-effector drifts by the 1 mm
+  tracking limit and the guard stops it. Without the entrance, five such episodes went
+  0.5-0.75 m in (and stopped `cone`).
+* *Too little redundancy to bring a link in along the path* (`cone` deeper in; planar3
+  r0, a straight tube, stopped at 0.96 m where `distance` reaches 2.03 m). With the
+  end-effector and joint 3 on the path, a 3-link arm has no freedom left: from a base
+  0.48 m beside the tube's axis, link 2 meets the path at 26 deg where its cone allows
+  18 deg (asin(d_r / 2 a)). A hint that turns the outer links earlier (`approach` 1 or
+  2 instead of 0.5) went less deep on four such episodes (1.13 -> 1.04 and 0.58 m).
+* *The scan memory's clearance* (`clearance`, 11 %, inside starts in tight tubes): one ray
+  spacing at the maximum range (26 mm) is more than the cone leaves in the narrowest
+  tubes (0.05 d_r at the cone's edge, 20 mm where d_r = 0.4 m); the hits a scan measures
+  on the walls beside the links are closer together (range x 1 deg / cos(incidence):
+  5 mm at 0.25 m face-on), so a clearance from each hit's own spacing would be less
+  strict and as safe.
 
-**The bundled suite** (`benchmarks/suite.py --controllers hint-nn,hint-pinv --seeds 0`):
-0 collisions; 68 of its 72 rows are unchanged to the printed digits, the four dead-end
-rows changed: planar3-deadend stops at 1.05 m instead of 1.10 m (both controllers;
-clearance 100 -> 153 mm), planar4-deadend `hint-pinv` at 1.09 m (clearance 100 -> 106 mm),
-planar4-deadend `hint-nn` the same depth (clearance +0.005 mm): their last segment
-turned toward the cap's corner, which the corridor now refuses.
+**The bundled suite** (`benchmarks/suite.py`, rerun when these measures became the
+defaults, 2026-12-21, against the run before them): 0 collisions for `hint-nn` (108 runs)
+and `hint-pinv` (36), as before; 376 of the 396 rows the same to 0.5 mm. The rows that
+changed: the dead ends, where the corridor refuses the last segment's turn toward the
+cap's corner (planar3-deadend `hint-nn` seeds 0 and 2 and `hint-pinv` 1.10 -> 1.05 m, seed
+1 1.05 -> 1.10 m; planar4-deadend 1.100 -> 1.094 m, `nullspace`, `pinv`, `dls` 2-5 cm);
+planar4-bend60L, where `pinv`, `dls` and `nullspace` no longer touch the wall (a
+`dead_end` at 0.74 m instead); and `distance` in planar4-bend60L and -bend75L, which the
+corridor stops at 0.74 and 0.66 m (before 2.66 and 2.84 m: the scans from its poses,
+off the path, show the walls within the corridor of the next turn), so its mean depth
+falls from 2.04 to 1.93 m. `hint-nn-paper` (as written, none of these measures) moved by
+1-5 mm in 4 of 108 rows: that is this machine (an AMD EPYC; MKL's kernels round
+differently from the Xeon's), its configuration being the same.
 """
 
 
@@ -235,7 +293,7 @@ def _median(xs: list[float]) -> float:
 
 def summary(rows: list[dict[str, str]]) -> list[str]:
     """Markdown lines: one row per controller."""
-    by = {}
+    by: dict[str, list[dict[str, str]]] = {}
     for r in rows:
         by.setdefault(r["controller"], []).append(r)
     dist = {(r["arm"], r["episode"]): float(r["depth_m"]) for r in by.get("distance", [])}
@@ -296,6 +354,29 @@ def by_arm(rows: list[dict[str, str]]) -> list[str]:
     return out
 
 
+def depth_lost(rows: list[dict[str, str]], name: str = "hint-nn", k: int = 10) -> list[str]:
+    """Markdown lines: where ``name``'s depth falls short of ``distance``'s on the same
+    tubes, by how its episodes ended and where they started (the ``k`` largest shares)."""
+    dist = {(r["arm"], r["episode"]): float(r["depth_m"]) for r in rows
+            if r["controller"] == "distance"}
+    lost: dict[tuple[str, str], list[float]] = {}
+    for r in rows:
+        key = (r["arm"], r["episode"])
+        if r["controller"] == name and key in dist:
+            lost.setdefault((r["reason"] or r["status"], r["start"]), []).append(
+                dist[key] - float(r["depth_m"]))
+    total = sum(sum(v) for v in lost.values())
+    out = [f"| `{name}` stopped | start | episodes | share of the depth missing | "
+           "median shortfall [m] | within 5 cm of `distance` |",
+           "|---|---|---:|---:|---:|---:|"]
+    for (why, where), v in sorted(lost.items(), key=lambda kv: -sum(kv[1]))[:k]:
+        share = sum(v) / total if total > 0 else math.nan
+        close = sum(x <= 0.05 for x in v)
+        out.append(f"| {why} | {where} | {len(v)} | {share:.0%} | {_median(v):.2f} | "
+                   f"{close} |")
+    return out
+
+
 def _draw(ax: Any, ro: Any, space: Space, title: str) -> None:
     """One episode of a figure: walls, the arm every tenth of the run, the plan, the
     contact (:func:`hintik.plot.draw_episode`)."""
@@ -335,8 +416,8 @@ CLASSES = (("planar4", 2, "dead end, straight: the last segment turns back into 
            ("planar5", 0, "dead end: a sharp turn along the cap"),
            ("planar5", 23, "start inside: a link crosses the mouth beside it"))
 
-BEFORE = RunConfig()  # hintik's defaults: no corridor check, no scan memory
-SAFE = RunConfig().with_safety()  # the safety measures of issue 12 (opt-in for now)
+BEFORE = RunConfig().without_safety()  # before issue 12: no corridor check, no scan memory
+SAFE = RunConfig()  # hintik's defaults: the safety measures of issue 12
 
 
 def classes_figure(path: Path) -> None:
@@ -380,6 +461,7 @@ def report(out: Path, elapsed: float, compare: list[str] | None = None) -> None:
     worst = worst_figure(rows, out / "safety_worst.png")
     classes_figure(out / "safety_classes.png")
     n = len({(r["arm"], r["episode"]) for r in rows})
+    note = out / "safety_note.md"  # what the csv does not say: how its rows were run
     lines = [
         "# The randomized safety benchmark", "",
         f"Written by `python benchmarks/safety.py` ({n} random episodes, "
@@ -387,6 +469,7 @@ def report(out: Path, elapsed: float, compare: list[str] | None = None) -> None:
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), CPU, float64; "
         f"load average {os.getloadavg()[0]:.1f} (shared: times are indicative).", "",
+        *(note.read_text().strip().splitlines() + [""] if note.exists() else []),
         "Each episode is a tube drawn by `hintik.random_tubes.random_episode` "
         "(`RandomTubeConfig()` defaults, in the arm's link lengths) for one of the bundled "
         "planar arms, started just inside or just outside the mouth; every controller runs "
@@ -395,6 +478,8 @@ def report(out: Path, elapsed: float, compare: list[str] | None = None) -> None:
         "every recorded pose and poses interpolated between them (this script, no hintik "
         "geometry). Depth: along the tube's axis from the start.", "",
         *summary(rows), "", *by_start(rows), "", *by_arm(rows), "",
+        "Where `hint-nn`'s depth falls short of `distance`'s (the missing depth summed over "
+        "the episodes, by how `hint-nn`'s ended):", "", *depth_lost(rows), "",
         f"![worst cases](safety_worst.png): the {len(worst)} `hint-nn` episodes of least "
         f"clearance ({', '.join(worst)}), rerun alone: walls black, arm every tenth of the "
         "run (dark to light), the plan red.", "",
@@ -420,13 +505,18 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--report", action="store_true", help="only write safety.md from the csv")
     ap.add_argument("--compare", action="append", default=[], metavar="LABEL=CSV",
                     help="also tabulate another run's safety.csv (repeatable)")
+    ap.add_argument("--redo", metavar="REASON", default=None,
+                    help="rerun the episodes whose rows stopped with REASON (each "
+                    "controller's own) at this revision and replace those rows")
     ap.add_argument("--before", action="store_true",
                     help="run hintik as it was before issue 12 (planner.corridor=None, "
                     "scan_memory=False), for comparison")
     args = ap.parse_args(argv)
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
     t0 = time.perf_counter()
-    if not args.report:
+    if args.redo:
+        redo(args)
+    elif not args.report:
         run(args)
     report(Path(args.out), time.perf_counter() - t0, args.compare)
 

@@ -33,17 +33,16 @@ class RunConfig:
         hysteresis: [m] of the inside/outside decision (r of the paper).
         scan_memory: the guard also keeps every link one ray spacing (``sensor.max_range
             * sensor.step``) from the wall points of the robot's recent scans
-            (``clearance``; hint controllers, with the cone). Off by default for now:
-            :meth:`with_safety` turns it on with the planner's corridor.
+            (``clearance``; hint controllers, with the cone). On by default (issue 12),
+            with the planner's corridor; :meth:`without_safety` turns both off.
         locate_mouth: the cone and the opening start where the first scan and the survey
             put the mouth (:func:`hintik.online.mouth_arc`: the nearest wall hit ahead
             within a diameter of the way in), not at the path's start: from a start
             outside, the links may swing in front of the mouth (free space the scans saw;
             the scan memory keeps them off its walls). It needs the start's survey
             (``sensor.survey``): without one the mouth stays at the path's start, since
-            the forward scan alone cannot tell a start inside from one outside. Off by
-            default for now;
-            :meth:`with_safety` turns it on with the scan memory.
+            the forward scan alone cannot tell a start inside from one outside. On by
+            default (issue 12); :meth:`without_safety` turns it off.
         guard: apply the guard (``tracking``, ``joint_step``, ``joint_limit``, ``cone``);
             ``False`` runs a controller as it is, ended only by reach, divergence,
             collision or the step limit: how the paper's variants are measured.
@@ -72,8 +71,8 @@ class RunConfig:
     hysteresis: float = 0.01
     guard: bool = True
     seed: int = 0
-    scan_memory: bool = False
-    locate_mouth: bool = False
+    scan_memory: bool = True
+    locate_mouth: bool = True
     eval_block: int | None = None
 
     def __post_init__(self) -> None:
@@ -93,8 +92,9 @@ class RunConfig:
                 raise ConfigError(f"{name} must be a finite positive number, got {v!r}")
 
     def with_safety(self) -> RunConfig:
-        """These settings with the safety measures of issue 12 on (opt-in while they cost
-        depth and speed; ``docs/safety.md``): the planner's corridor check
+        """These settings with the safety measures of issue 12 on (the defaults have them;
+        this turns them on in settings made without them; ``docs/safety.md``): the
+        planner's corridor check
         (``planner.corridor = cone_margin``: a segment the latest scan shows blocked within
         the corridor the links need is shortened or a ``dead_end``, a turn sharper than the
         longest link can follow is a ``sharp_turn``) and the scan memory (the guard keeps
@@ -106,3 +106,13 @@ class RunConfig:
         return replace(self, planner=replace(self.planner, corridor=self.cone_margin),
                        sensor=replace(self.sensor, survey=survey), scan_memory=True,
                        locate_mouth=True)
+
+    def without_safety(self) -> RunConfig:
+        """These settings without the safety measures of issue 12: no corridor check
+        (``planner.corridor = None``), no scan memory, no survey, the cone from the path's
+        start. hintik's defaults before issue 12 (and the paper's, where its guard has a
+        cone at all): for comparisons (``benchmarks/safety.py --before``); it collides in
+        random tubes (``docs/safety.md``)."""
+        return replace(self, planner=replace(self.planner, corridor=None),
+                       sensor=replace(self.sensor, survey=None), scan_memory=False,
+                       locate_mouth=False)

@@ -76,10 +76,10 @@ class PlannerConfig:
             inner corner of the tube around the path (:func:`max_turn`), is not
             followed: the segment goes on straight ahead, ``standoff`` short of what the
             scan hit (a dead end's cap, a sharp bend's outer wall), and where that
-            leaves less than a step the episode stops (``sharp_turn``). ``None`` (the
-            default for now): neither check, as before issue 12 and as the paper is
-            written; :meth:`hintik.RunConfig.with_safety`
-            turns it on (``cone_margin``).
+            leaves less than a step the episode stops (``sharp_turn``). The default, 0.9,
+            is the guard's default ``cone_margin`` (:meth:`hintik.RunConfig.with_safety`
+            sets it to the run's); ``None``: neither check, as before issue 12 and as the
+            paper is written (:meth:`hintik.RunConfig.without_safety`).
     """
 
     kind: str = "centered"
@@ -89,7 +89,7 @@ class PlannerConfig:
     lookahead: float = 0.15
     max_segments: int = 64
     depth: float = math.inf
-    corridor: float | None = None
+    corridor: float | None = 0.9
 
     def __post_init__(self) -> None:
         if self.kind not in PLANNERS:

@@ -50,13 +50,14 @@ AS_WRITTEN = "hint-nn-paper, fuzzy-paper hints, bisector planner, no guard"
 
 
 def as_written_config() -> RunConfig:
-    """The paper as written: its network, its fuzzy hints, the bisector planner, no guard."""
+    """The paper as written: its network, its fuzzy hints, the bisector planner, no guard
+    (and none of issue 12's safety measures: :meth:`RunConfig.without_safety`)."""
     return RunConfig(
         controller="hint-nn-paper",
         hint="fuzzy-paper",
-        planner=PlannerConfig(kind="bisector", corridor=None),
+        planner=PlannerConfig(kind="bisector"),
         guard=False,
-    )
+    ).without_safety()
 
 
 def _default_name(cfg: RunConfig) -> str:

@@ -57,11 +57,11 @@ class SensorConfig:
             gamma_z sweep axis) is the end link's frame turned by :attr:`mount`.
         survey: [rad] the sweep of one wider scan taken at the start
             (:meth:`ExploringSensor.survey`: the same planes and step, gamma_z over
-            ``+-survey / 2``; ``2 pi``: all round), or ``None`` (the default): none.
+            ``+-survey / 2``; ``2 pi``, the default: all round), or ``None``: none.
             Its hits are the robot's only measurement of the walls beside and behind
             the end-effector where it starts, those of the mouth it starts inside; the
-            scan memory keeps them for the whole episode
-            (:meth:`~hintik.RunConfig.with_safety` turns it on).
+            scan memory keeps them for the whole episode. Taken where the run has the
+            scan memory or locates the mouth (:class:`~hintik.RunConfig`'s defaults).
     """
 
     max_range: float = 1.5
@@ -71,7 +71,7 @@ class SensorConfig:
     noise_std: float = 0.0
     min_opening: float = 0.1
     axis: str = "x"
-    survey: float | None = None
+    survey: float | None = 2 * math.pi
 
     def __post_init__(self) -> None:
         if self.axis not in _MOUNTS:

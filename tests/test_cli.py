@@ -371,18 +371,20 @@ def test_a_suggested_start_pose_that_does_not_fit(tmp_path: Path, capsys, pose, 
     assert_bad_input(rc, err, "posed.json", "start_poses['planar3']", "--theta0", *needles)
 
 
-def test_safe_runs_with_the_safety_settings(capsys) -> None:
-    """``--safe`` is ``RunConfig.with_safety()``: the same episode as simulate with it."""
+def test_no_safety_runs_without_the_safety_settings(capsys) -> None:
+    """``--no-safety`` is ``RunConfig.without_safety()``: the same episode as simulate with
+    it, and not the default's."""
     import numpy as np
 
     import hintik
-    rc, out, err = run_cli(capsys, "run", "planar3", "planar3-deadend", START, "--safe",
+    rc, out, err = run_cli(capsys, "run", "planar3", "planar3-deadend", START, "--no-safety",
                            "--max-steps", "300", "--json")
     assert rc == 0, err
     got = json.loads(out.strip().splitlines()[-1])
     th = np.radians([float(v) for v in START.split("=", 1)[1].split(",")])
     ref = hintik.simulate(hintik.Arm("planar3"), hintik.Space.load("planar3-deadend"), th,
-                          hintik.RunConfig(max_steps=300).with_safety()).episode(0).summary()
+                          hintik.RunConfig(max_steps=300).without_safety()
+                          ).episode(0).summary()
     plain = hintik.simulate(hintik.Arm("planar3"), hintik.Space.load("planar3-deadend"), th,
                             hintik.RunConfig(max_steps=300)).episode(0).summary()
     assert (got["status"], got["reason"], got["steps"]) == (ref["status"], ref["reason"],

@@ -92,7 +92,7 @@ def test_survey_setting_checked():
     with pytest.raises(ConfigError, match="sensor.survey"):
         SensorConfig(survey=7.0)
     with pytest.raises(ConfigError, match="no survey"):
-        ExploringSensor(SensorConfig()).survey(torch.zeros(1, 3), torch.eye(3)[None],
+        ExploringSensor(SensorConfig(survey=None)).survey(torch.zeros(1, 3), torch.eye(3)[None],
                                                torch.zeros(1, 1, 2, 3))
 
 
@@ -111,12 +111,23 @@ def test_a_point_outside_the_near_set_is_caught_when_the_arm_comes_to_it():
     assert bool(mem.within(moved, c))
 
 
-def test_with_safety_surveys_all_round_unless_told_otherwise():
+def test_the_safety_settings_are_the_defaults_and_come_off_together():
+    """Issue 12's measures are the defaults: the corridor at the cone margin, the scan
+    memory, the survey all round, the located mouth; ``without_safety`` turns every one
+    off and ``with_safety`` back on, keeping a survey the user chose."""
     from hintik.config import RunConfig
-    assert RunConfig().sensor.survey is None
-    assert RunConfig().with_safety().sensor.survey == pytest.approx(2 * math.pi)
+    on = RunConfig()
+    assert on.sensor.survey == pytest.approx(2 * math.pi)
+    assert on.planner.corridor == on.cone_margin and on.scan_memory and on.locate_mouth
+    off = on.without_safety()
+    assert (off.planner.corridor, off.sensor.survey, off.scan_memory, off.locate_mouth) == (
+        None, None, False, False)
+    assert off.with_safety() == on
+    told = RunConfig(sensor=SensorConfig(survey=math.pi)).without_safety().with_safety()
+    assert told.sensor.survey == pytest.approx(2 * math.pi) and told.scan_memory
     told = RunConfig(sensor=SensorConfig(survey=math.pi)).with_safety()
-    assert told.sensor.survey == pytest.approx(math.pi) and told.scan_memory
+    assert told.sensor.survey == pytest.approx(math.pi)
+    assert RunConfig(cone_margin=0.8).with_safety().planner.corridor == 0.8
 
 
 def test_a_survey_of_another_batch_is_one_clear_error():

@@ -163,7 +163,7 @@ def _config(a: argparse.Namespace) -> loop.RunConfig:
                                 elevation=_elevation(a.scan_planes, a.scan_spread)),
             planner=PlannerConfig(kind=a.planner, depth=depth),
         )
-        return cfg.with_safety() if a.safe else cfg
+        return cfg.without_safety() if a.no_safety else cfg
 
     return with_flags(build, FLAGS)
 
@@ -251,10 +251,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="path length to travel [m] before 'reached' (default: as far as it can)",
     )
     r.add_argument("--noise", type=float, default=0.0, help="range noise std [m]")
-    r.add_argument("--safe", action="store_true",
-                   help="the safety settings of RunConfig.with_safety(): the planner's "
-                   "corridor check, the scan memory with a survey all round at the start, "
-                   "the cone from the mouth the scans locate (docs/safety.md)")
+    r.add_argument("--no-safety", action="store_true",
+                   help="without issue 12's safety measures (RunConfig.without_safety(): "
+                   "no corridor check, no scan memory, no survey, the cone from the path's "
+                   "start), as hintik ran before them; they are on by default "
+                   "(docs/safety.md)")
     r.add_argument("--sensor-axis", default="x", choices=("x", "y", "z", "-x", "-y", "-z"),
                    help="the end link's axis the sensor looks along (default: x, the paper's "
                    "X_e; most vendor URDFs point their tools along z)")
