@@ -52,12 +52,11 @@ COLUMNS = ["arm", "episode", "controller", "features", "start", "diameter", "sta
            "steps", "group_s"]
 
 
-def episodes(arm: Arm, k: int, first: int, count: int, cfg: RandomTubeConfig,
-             ids: list[int] | None = None) -> tuple[list[Space], np.ndarray]:
-    """The tubes and start poses of episodes ``first .. first + count - 1`` of arm ``k``
-    (or of the episodes ``ids``)."""
+def episodes(arm: Arm, k: int, ids: list[int], cfg: RandomTubeConfig
+             ) -> tuple[list[Space], np.ndarray]:
+    """The tubes and start poses of the episodes ``ids`` of arm ``k``."""
     spaces, poses = [], []
-    for i in (ids if ids is not None else range(first, first + count)):
+    for i in ids:
         sp, th = random_episode(arm, cfg, np.random.default_rng([k, i]),
                                 name=f"{arm.name}-r{i}")
         spaces.append(sp)
@@ -103,12 +102,11 @@ def check_episode(arm: Arm, theta: np.ndarray, walls: np.ndarray, substeps: int)
     return min(independent_clearance(pts[i:i + 2000], walls) for i in range(0, len(pts), 2000))
 
 
-def run_group(arm: Arm, k: int, first: int, count: int, names: list[str], args: Any,
-              ids: list[int] | None = None) -> list[dict[str, Any]]:
-    """Every controller on one group of episodes (``first .. first + count - 1``, or
-    ``ids``): the csv rows."""
-    seeds = ids if ids is not None else list(range(first, first + count))
-    spaces, th0 = episodes(arm, k, first, count, RandomTubeConfig(), seeds)
+def run_group(arm: Arm, k: int, seeds: list[int], names: list[str], args: Any
+              ) -> list[dict[str, Any]]:
+    """Every controller on one group of episodes (``seeds``, also their draws): the csv
+    rows."""
+    spaces, th0 = episodes(arm, k, seeds, RandomTubeConfig())
     rows = []
     for name in names:
         base = BEFORE if getattr(args, "before", False) else SAFE
@@ -160,7 +158,8 @@ def run(args: Any) -> None:
                 if robot not in arms or (robot, first) in done:
                     continue
                 count = min(args.batch, per_arm - first)
-                w.writerows(run_group(Arm(robot), k, first, count, names, args))
+                w.writerows(run_group(Arm(robot), k, list(range(first, first + count)),
+                                      names, args))
                 fh.flush()
                 os.fsync(fh.fileno())
 
@@ -183,9 +182,9 @@ def redo(args: Any) -> None:
             todo.setdefault((r["arm"], r["controller"]), []).append(int(r["episode"]))
     new: dict[tuple[str, int, str], dict[str, Any]] = {}
     for (robot, name), ids in sorted(todo.items()):
+        arm = Arm(robot)
         for i in range(0, len(ids), args.batch):
-            got = run_group(Arm(robot), ARMS.index(robot), 0, 0, [name], args,
-                            ids=ids[i:i + args.batch])
+            got = run_group(arm, ARMS.index(robot), ids[i:i + args.batch], [name], args)
             new.update({(g["arm"], int(g["episode"]), g["controller"]): g for g in got})
     tmp = path.with_suffix(".csv.tmp")
     with tmp.open("w", newline="") as fh:
@@ -399,7 +398,7 @@ def worst_figure(rows: list[dict[str, str]], path: Path, k: int = 4) -> list[str
     names = []
     for ax, r in zip(axs[0], mine, strict=False):
         arm, i = Arm(r["arm"]), int(r["episode"])
-        spaces, th0 = episodes(arm, ARMS.index(r["arm"]), i, 1, RandomTubeConfig())
+        spaces, th0 = episodes(arm, ARMS.index(r["arm"]), [i], RandomTubeConfig())
         ro = simulate(arm, spaces, th0, SAFE, seeds=[i])
         _draw(ax, ro, spaces[0],
               f"{r['arm']} r{i}: {ro.status[0]} {ro.reason[0]}\n{r['features']}, "
@@ -430,7 +429,7 @@ def classes_figure(path: Path) -> None:
     fig, axs = plt.subplots(2, len(CLASSES), figsize=(4.5 * len(CLASSES), 8), squeeze=False)
     for j, (robot, i, what) in enumerate(CLASSES):
         arm = Arm(robot)
-        spaces, th0 = episodes(arm, ARMS.index(robot), i, 1, RandomTubeConfig())
+        spaces, th0 = episodes(arm, ARMS.index(robot), [i], RandomTubeConfig())
         for row, cfg in enumerate((BEFORE, SAFE)):
             ro = simulate(arm, spaces, th0, cfg, seeds=[i])
             when = "before" if row == 0 else "after"
@@ -509,8 +508,8 @@ def main(argv: list[str] | None = None) -> None:
                     help="rerun the episodes whose rows stopped with REASON (each "
                     "controller's own) at this revision and replace those rows")
     ap.add_argument("--before", action="store_true",
-                    help="run hintik as it was before issue 12 (planner.corridor=None, "
-                    "scan_memory=False), for comparison")
+                    help="run hintik as it was before issue 12 "
+                    "(RunConfig().without_safety()), for comparison")
     args = ap.parse_args(argv)
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
     t0 = time.perf_counter()
