@@ -12,6 +12,7 @@ from hintik.example32 import PAPER_CASES, run_example32
 Z = PAPER_CASES[0][0]  # 31.25
 
 
+@pytest.mark.slow  # the paper's training run: about 20 s
 def test_default_training_reproduces_paper_behaviour():
     """Default run (noisy hints, sigma = 0.5; about 2 s).
 

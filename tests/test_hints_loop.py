@@ -285,8 +285,10 @@ def test_dead_end_stops_blocked_before_the_cap() -> None:
 
 # max_steps: enough for at least two cuts (of 3 rows, one cut each time one finishes);
 # the cap ends the rest (uncapped, these episodes end after 226-462 steps)
-@pytest.mark.parametrize(("name", "max_steps"), [("hint-nn", 300), ("nullspace", 300),
-                                                 ("distance", 400)])
+# (nullspace in the default run; the others, 15-20 s each, with the slow tests)
+@pytest.mark.parametrize(("name", "max_steps"), [
+    pytest.param("hint-nn", 300, marks=pytest.mark.slow), ("nullspace", 300),
+    pytest.param("distance", 400, marks=pytest.mark.slow)])
 def test_finished_rows_cut_out_equal_episodes_run_alone(name: str, max_steps: int) -> None:
     """Episodes that finish at different steps are cut out of the batch (the controller's
     and the sensor's state with them), and only the episodes that replan scan; each

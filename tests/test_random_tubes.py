@@ -185,15 +185,23 @@ def _contacts(robot: str, k: int, episodes: list[int], cfg: RandomTubeConfig | N
     return out
 
 
-@pytest.mark.slow  # about 60 s: CI runs it with the slow tests
-def test_random_episodes_no_contact():
-    """A seeded sample of 204 random episodes (68 per bundled planar arm) started just
-    inside or just outside the mouth, with the safety settings
-    (``RunConfig.with_safety``): no link touches a wall, by our own brute-force check."""
-    sample = [row for k, robot in enumerate(("planar3", "planar4", "planar5"))
-              for row in _contacts(robot, k, list(range(68)), None, 600)]
-    assert len(sample) >= 200
-    hit = [(robot, i, f, status) for robot, i, f, status, d2 in sample if d2 <= 0]
+#: the seeded sample: 68 random episodes per bundled planar arm, 204 in all
+SAMPLE_ARMS = ("planar3", "planar4", "planar5")
+SAMPLE_PER_ARM = 68
+
+
+@pytest.mark.slow  # 1-2 min per arm: CI runs it with the slow tests, the arms in parallel
+@pytest.mark.parametrize("robot", SAMPLE_ARMS)
+def test_random_episodes_no_contact(robot: str):
+    """A seeded sample of random episodes (:data:`SAMPLE_PER_ARM` per bundled planar arm,
+    one batched rollout per arm) started just inside or just outside the mouth, with the
+    safety settings (``RunConfig.with_safety``): no link touches a wall, by our own
+    brute-force check, and no episode is reported ``collided``."""
+    assert len(SAMPLE_ARMS) * SAMPLE_PER_ARM >= 200  # issue 12: at least 200 in all
+    k = SAMPLE_ARMS.index(robot)
+    sample = _contacts(robot, k, list(range(SAMPLE_PER_ARM)), None, 600)
+    assert len(sample) == SAMPLE_PER_ARM
+    hit = [(r, i, f, status) for r, i, f, status, d2 in sample if d2 <= 0]
     assert hit == []
     assert all(status != "collided" for *_, status, _ in sample)
 

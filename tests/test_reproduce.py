@@ -97,6 +97,7 @@ def test_reproduce_reports_progress_and_prints_the_table(
         assert (tmp_path / f"{name}.png").exists()
 
 
+@pytest.mark.slow  # the seven scenarios and their figures again: about 25 s
 def test_reproduce_without_the_table(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], stubbed: None
 ) -> None:

@@ -33,6 +33,7 @@ def _check(r, tol_m: float = 1e-3) -> None:
         assert ep.metrics.max_joint_step <= math.radians(2.0) + 1e-12
 
 
+@pytest.mark.slow  # two 32-joint rollouts in 7 pipes: about 40 s
 def test_the_snake_with_the_hint_touches_no_bundled_pipe_where_pinv_does() -> None:
     arm = hintik.Arm("snake")
     spaces, th = _batch("snake")
@@ -55,6 +56,7 @@ def test_a_planar_hint_for_a_spatial_arm_is_one_clear_error() -> None:
         hintik.OnlineIK(hintik.Arm("spatial7"), RunConfig(hint="fuzzy-paper"))
 
 
+@pytest.mark.slow  # seven 32-joint rollouts, about 40 s (planar, pipe batches: default run)
 def test_a_spatial_batch_runs_each_episode_as_alone() -> None:
     """An episode in a batch runs as it does alone, to rounding.
 

@@ -174,6 +174,7 @@ eta = [0.3, 0.6, 1.0]
 """
 
 
+@pytest.mark.slow  # two CLI processes, about 25 s (a resume test is in the default run too)
 def test_sigkill_mid_sweep_then_resume(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     cfg = _write(tmp_path / "s.toml", RESUME_TOML)
     out = tmp_path / "out"
