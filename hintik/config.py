@@ -53,6 +53,11 @@ class RunConfig:
             its first contact, as with 1, the step-by-step check. ``None`` (the default):
             16 for a batch of fewer than 256 episodes (a step of one episode costs about a
             tenth less), 1 for larger ones (where it gains nothing: docs/speed.md).
+        backoff: where the guard refuses a step, the step is tried again with its
+            self-motion (the part in the Jacobian's null space: the hint's
+            reconfiguration) halved, up to this many times, before the episode stops
+            (:func:`hintik.online.backoff_stage`); 0: it stops at once. On by default
+            (issue 12); :meth:`without_safety` sets 0.
     """
 
     controller: str = "hint-nn"
@@ -74,6 +79,7 @@ class RunConfig:
     scan_memory: bool = True
     locate_mouth: bool = True
     eval_block: int | None = None
+    backoff: int = 3
 
     def __post_init__(self) -> None:
         if self.eval_block is not None and not (
@@ -84,6 +90,9 @@ class RunConfig:
             0 <= self.seed < 2**63
         ):
             raise ConfigError(f"seed must be an integer in [0, 2**63), got {self.seed!r}")
+        if not isinstance(self.backoff, int) or isinstance(self.backoff, bool) or not (
+                0 <= self.backoff <= 30):
+            raise ConfigError(f"backoff must be an integer in [0, 30], got {self.backoff!r}")
         if self.max_steps < 1:
             raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
         for name in ("max_joint_step", "tracking_tol", "cone_margin"):
@@ -101,18 +110,19 @@ class RunConfig:
         every link off the wall points the recent scans hit: ``clearance``), with a survey
         all round at the start (``sensor.survey = 2 pi``: the walls beside and behind
         where the arm starts, the mouth's when it starts inside, are in that memory all
-        episode long)."""
+        episode long), and the guard's backoff (``backoff``: a refused step is tried again
+        with its self-motion halved before the episode stops)."""
         survey = self.sensor.survey if self.sensor.survey is not None else 2 * math.pi
         return replace(self, planner=replace(self.planner, corridor=self.cone_margin),
                        sensor=replace(self.sensor, survey=survey), scan_memory=True,
-                       locate_mouth=True)
+                       locate_mouth=True, backoff=self.backoff or RunConfig.backoff)
 
     def without_safety(self) -> RunConfig:
         """These settings without the safety measures of issue 12: no corridor check
         (``planner.corridor = None``), no scan memory, no survey, the cone from the path's
-        start. hintik's defaults before issue 12 (and the paper's, where its guard has a
+        start, no backoff. hintik's defaults before issue 12 (and the paper's, where its guard has a
         cone at all): for comparisons (``benchmarks/safety.py --before``); it collides in
         random tubes (``docs/safety.md``)."""
         return replace(self, planner=replace(self.planner, corridor=None),
                        sensor=replace(self.sensor, survey=None), scan_memory=False,
-                       locate_mouth=False)
+                       locate_mouth=False, backoff=0)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -372,17 +373,56 @@ def propose_stage(
     return Proposal(step=step, kin=kin_c, links=jc, projection=pr, finite=finite)
 
 
+def backoff(
+    fx: Setup, active: torch.Tensor, prop: Proposal, why: torch.Tensor,
+    propose: Callable[[torch.Tensor], Proposal],
+) -> tuple[Proposal, torch.Tensor]:
+    """Where the guard refused a step: the same step with its self-motion halved, up to
+    ``RunConfig.backoff`` times, and the first that the guard accepts.
+
+    The step is split into its task part ``J^+ J dtheta`` (what moves the end-effector, to
+    first order) and its self-motion ``(I - J^+ J) dtheta`` (the hint's reconfiguration);
+    only the self-motion is scaled, by 1/2, 1/4, ... So the end-effector still follows
+    p_d, and what the self-motion costs at second order (the end-effector's drift from a
+    large self-motion near a singular pose, the common cause of ``tracking`` in an
+    entrance from a folded start) falls fourfold each time. Every try is checked by the
+    whole guard, as the step itself was. The episodes whose step was accepted keep it bit
+    for bit (their rows of every try are that step); those refused at every try are
+    stopped with the first refusal's reason. Returns the proposal and the reasons (0:
+    accepted)."""
+    refused = active & prop.finite & (why > 0)
+    first = why
+    dth, J = prop.step.dtheta, prop.step.jacobian
+    task = (torch.linalg.pinv(J) @ (J @ dth[..., None]))[..., 0]
+    null = dth - task
+    for k in range(1, fx.config.backoff + 1):
+        # the rows accepted so far keep the step they were accepted with
+        dth = torch.where(refused[:, None], task + 0.5**k * null, dth)
+        prop = propose(dth)
+        take = refused & (fx.guard.check(prop.step) == 0)
+        why = torch.where(take, 0, why)
+        refused = refused & ~take
+        if not bool(refused.any()):
+            break
+    return prop, torch.where(refused, first, why)
+
+
 def guard_stage(
-    fx: Setup, robot: RobotState, active: torch.Tensor, prop: Proposal
-) -> torch.Tensor:
+    fx: Setup, robot: RobotState, active: torch.Tensor, prop: Proposal,
+    propose: Callable[[torch.Tensor], Proposal],
+) -> tuple[torch.Tensor, Proposal]:
     """Stage 5: stop the episodes whose step the guard refuses (``blocked``) or whose
-    controller failed (``diverged``). Returns ``(B,)`` bool, the steps accepted."""
+    controller failed (``diverged``); where it refuses a step, first the backoff
+    (:func:`backoff`, with ``propose``: the proposal of another joint step). Returns
+    ``(B,)`` bool, the steps accepted, and the proposal they take."""
     why = fx.guard.check(prop.step)
+    if fx.config.backoff and bool((active & prop.finite & (why > 0)).any()):
+        prop, why = backoff(fx, active, prop, why, propose)
     run_ok = active & prop.finite
     blocked = run_ok & (why > 0)
     robot.stop(blocked, BLOCKED, why)
     robot.stop(active & ~prop.finite, DIVERGED)
-    return run_ok & (why == 0)
+    return run_ok & (why == 0), prop
 
 
 def apply_stage(
@@ -622,7 +662,8 @@ def _cycle(fx: Setup, robot: RobotState) -> Command:
     theta_h, dtheta_h = hint_stage(fx, robot, target, segs, win)
     out, dp, J = control_stage(fx, robot, active, target, far, dtheta_h)
     prop = propose_stage(fx, robot, active, out, target, far, dp, J, segs)
-    ok = guard_stage(fx, robot, active, prop)
+    ok, prop = guard_stage(fx, robot, active, prop, lambda dth: propose_stage(
+        fx, robot, active, replace(out, dtheta=dth), target, far, dp, J, segs))
     apply_stage(fx, robot, prop, ok, dtheta_h, win)
     return Command(theta=prop.step.theta, dtheta=prop.step.dtheta, accepted=ok,
                    status=robot.status, reason=robot.reason, target=target, hint=theta_h,

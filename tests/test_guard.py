@@ -144,3 +144,76 @@ def test_unguarded_and_empty_guard():
     c = cand([[0.5, 0.0], [0.0, 0.0]], far=[False, True])
     assert [REASONS[int(k)] for k in Guard.unguarded().check(c)] == ["", "reach"]
     assert Guard([]).check(c).tolist() == [0, 0]
+
+
+# ---------------------------------------------------------------- the backoff
+
+
+def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
+    """:func:`hintik.online.backoff` on three episodes against a stand-in guard: episode 0
+    is refused until its self-motion is a quarter (accepted at the second try), episode 1
+    is accepted as it is, episode 2 refused at every try. The task part and the null space
+    come from numpy's least squares here, not from the code under test."""
+    import numpy as np
+
+    from hintik.config import RunConfig
+    from hintik.online import Proposal, backoff
+
+    g = torch.Generator().manual_seed(3)
+    J = torch.randn(3, 2, 4, generator=g, dtype=torch.float64)
+    dth = torch.randn(3, 4, generator=g, dtype=torch.float64)
+
+    def split(Jb: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        task = np.linalg.lstsq(Jb, Jb @ d, rcond=None)[0]  # minimum-norm: in J's row space
+        return task, d - task
+
+    parts = [split(J[b].numpy(), dth[b].numpy()) for b in range(3)]
+    null0 = float(np.linalg.norm(parts[0][1]))
+
+    def proposal(d: torch.Tensor) -> Proposal:
+        step = Candidate(dtheta=d, theta=d, ee=torch.zeros(3, 3), target=torch.zeros(3, 3),
+                         jacobian=J, dp=torch.zeros(3, 2), out_of_reach=torch.zeros(3, dtype=bool))
+        return Proposal(step=step, kin=None, links=None, projection=None,  # type: ignore[arg-type]
+                        finite=torch.ones(3, dtype=torch.bool))
+
+    class StandIn:
+        def check(self, c: Candidate) -> torch.Tensor:
+            null = [np.linalg.norm(split(J[b].numpy(), c.dtheta[b].numpy())[1]) for b in range(3)]
+            return torch.tensor([REASONS.index("tracking") if null[0] > 0.3 * null0 else 0,
+                                 0, REASONS.index("cone")])
+
+    class Fx:
+        config = RunConfig(backoff=3)
+        guard = StandIn()
+
+    tries: list[torch.Tensor] = []
+
+    def propose(d: torch.Tensor) -> Proposal:
+        tries.append(d)
+        return proposal(d)
+
+    first = Fx.guard.check(proposal(dth).step)
+    prop, why = backoff(Fx, torch.ones(3, dtype=torch.bool), proposal(dth), first,  # type: ignore[arg-type]
+                        propose)
+    assert why.tolist() == [0, 0, REASONS.index("cone")]
+    assert len(tries) == 3  # episode 2 keeps it trying to the end
+    got = prop.step.dtheta
+    task0, null0v = parts[0]
+    np.testing.assert_allclose(tries[1][0].numpy(), task0 + 0.25 * null0v, rtol=0, atol=1e-12)
+    assert torch.equal(got[0], tries[1][0])  # the step it was accepted with
+    assert torch.equal(got[1], dth[1])  # accepted at once: bit for bit
+    # the task part (J times the step) is never scaled
+    for d in tries:
+        np.testing.assert_allclose((J @ d[..., None]).numpy(), (J @ dth[..., None]).numpy(),
+                                   rtol=0, atol=1e-12)
+
+
+def test_backoff_zero_stops_at_the_first_refusal() -> None:
+    from hintik.config import RunConfig
+    from hintik.errors import ConfigError
+
+    assert RunConfig().backoff == 3 and RunConfig().without_safety().backoff == 0
+    assert RunConfig(backoff=0).with_safety().backoff == 3
+    for bad in (-1, 1.5, True, 31):
+        with pytest.raises(ConfigError, match="backoff"):
+            RunConfig(backoff=bad)

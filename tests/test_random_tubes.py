@@ -214,3 +214,26 @@ def test_random_episodes_inside_no_contact():
     for robot, i, f, status, d2 in sample:  # every contact is reported
         assert (d2 <= 0) == (status == "collided"), (robot, i, f, status, d2)
     assert [row[:3] for row in sample if row[4] <= 0] == []
+
+
+def test_a_folded_start_goes_in_with_the_backoff():
+    """Random episode 192 of planar4 starts outside the mouth with link 3 folded back on
+    link 2 (joint 3 at -175 deg, near the singular pose at 180). The entrance's self-motion
+    out of it moves the end-effector more than ``tracking_tol`` at a full step: without
+    the backoff the episode stops ``tracking`` within a few steps; with it (the default)
+    the steps' self-motion is halved where needed and the arm goes in, touching nothing
+    (our own brute-force check)."""
+    arm = Arm("planar4")
+    sp, th = random_episode(arm, None, np.random.default_rng([1, 192]))
+    assert abs(abs(math.degrees(th[2])) - 180) < 10  # folded
+    runs = {b: simulate(arm, [sp], th[None], RunConfig(max_steps=600, backoff=b), seeds=[192])
+            for b in (0, 3)}
+    stuck, went = runs[0].episode(0), runs[3].episode(0)
+    assert (stuck.reason, stuck.metrics.depth) == ("tracking", 0.0)
+    assert stuck.metrics.steps < 10
+    assert went.metrics.depth > 0.5 and went.status != "collided"
+    joints = runs[3].joints[0, : int(runs[3].length[0]) + 1, :, :2]
+    walls = sp.walls[:, :, :2]
+    d2 = segment_distance2(joints[:, :-1, None], joints[:, 1:, None],
+                           walls[None, None, :, 0], walls[None, None, :, 1])
+    assert float(d2.min()) > 0
