@@ -3,6 +3,7 @@
     python benchmarks/safety.py --episodes 10000 --out docs        # the full run
     python benchmarks/safety.py --episodes 300 --out /tmp/safety   # a quick one
     python benchmarks/safety.py --redo sharp_turn --out docs       # rows that ended so, again
+    python benchmarks/safety.py --redo reach,cone --controllers hint-nn --out docs
 
 Episodes are split evenly over the bundled planar arms. Episode i of an arm draws its
 tube and start pose with :func:`hintik.random_tubes.random_episode` from the seed
@@ -166,7 +167,8 @@ def run(args: Any) -> None:
 
 def redo(args: Any) -> None:
     """Rerun, at this revision, every episode whose row in ``safety.csv`` stopped with
-    reason ``args.redo`` (per arm and controller, one batch each), and put the new rows
+    reason is one of ``args.redo`` (comma-separated; per arm and controller, in batches
+    of ``--batch``), and put the new rows
     in place of the old (the file is rewritten whole, then renamed over the old one).
 
     For a change that acts only where a run used to end with that reason (as going on
@@ -178,7 +180,7 @@ def redo(args: Any) -> None:
     names = args.controllers.split(",")
     todo: dict[tuple[str, str], list[int]] = {}
     for r in rows:
-        if r["reason"] == args.redo and r["controller"] in names:
+        if r["reason"] in args.redo.split(",") and r["controller"] in names:
             todo.setdefault((r["arm"], r["controller"]), []).append(int(r["episode"]))
     new: dict[tuple[str, int, str], dict[str, Any]] = {}
     for (robot, name), ids in sorted(todo.items()):
@@ -483,7 +485,7 @@ def report(out: Path, elapsed: float, compare: list[str] | None = None) -> None:
         f"clearance ({', '.join(worst)}), rerun alone: walls black, arm every tenth of the "
         "run (dark to light), the plan red.", "",
         *DIAGNOSIS.splitlines(), "",
-        *(["## Earlier revisions, same draws", ""] + _compare(compare) if compare else []),
+        *(["## Other revisions, same draws", ""] + _compare(compare) if compare else []),
     ]
     (out / "safety.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {out / 'safety.md'}", file=sys.stderr)
@@ -504,9 +506,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--report", action="store_true", help="only write safety.md from the csv")
     ap.add_argument("--compare", action="append", default=[], metavar="LABEL=CSV",
                     help="also tabulate another run's safety.csv (repeatable)")
-    ap.add_argument("--redo", metavar="REASON", default=None,
-                    help="rerun the episodes whose rows stopped with REASON (each "
-                    "controller's own) at this revision and replace those rows")
+    ap.add_argument("--redo", metavar="REASONS", default=None,
+                    help="rerun the episodes whose rows stopped with one of REASONS "
+                    "(comma-separated; each controller's own) at this revision and replace "
+                    "those rows")
     ap.add_argument("--before", action="store_true",
                     help="run hintik as it was before issue 12 "
                     "(RunConfig().without_safety()), for comparison")
