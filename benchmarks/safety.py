@@ -166,10 +166,10 @@ def run(args: Any) -> None:
 
 
 def redo(args: Any) -> None:
-    """Rerun, at this revision, every episode whose row in ``safety.csv`` stopped with
-    reason is one of ``args.redo`` (comma-separated; per arm and controller, in batches
-    of ``--batch``), and put the new rows
-    in place of the old (the file is rewritten whole, then renamed over the old one).
+    """Rerun, at this revision, every episode (of ``--arms``) whose row in ``safety.csv``
+    stopped with one of the reasons ``args.redo`` (comma-separated; per arm and
+    controller, in batches of ``--batch``), and put the new rows in place of the old (the
+    file is rewritten whole, then renamed over the old one).
 
     For a change that acts only where a run used to end with that reason (as going on
     straight where a turn is too sharp acts only where a run used to stop
@@ -180,7 +180,8 @@ def redo(args: Any) -> None:
     names = args.controllers.split(",")
     todo: dict[tuple[str, str], list[int]] = {}
     for r in rows:
-        if r["reason"] in args.redo.split(",") and r["controller"] in names:
+        if (r["reason"] in args.redo.split(",") and r["controller"] in names
+                and r["arm"] in args.arms.split(",")):
             todo.setdefault((r["arm"], r["controller"]), []).append(int(r["episode"]))
     new: dict[tuple[str, int, str], dict[str, Any]] = {}
     for (robot, name), ids in sorted(todo.items()):
