@@ -259,7 +259,14 @@ seen in reruns of single episodes:
   turns the arm toward the hint while it holds the end-effector; from such a pose that
   self-motion runs into a singular configuration, the end-effector drifts by the 1 mm
   tracking limit and the guard stops it. Without the entrance, five such episodes went
-  0.5-0.75 m in (and stopped `cone`).
+  0.5-0.75 m in (and stopped `cone`). **Since ec45cf9 the guard backs off** first
+  (`RunConfig.backoff` = 3): a refused step is tried again with its self-motion
+  `(I - J^+ J) dtheta` halved, up to three times, its task part kept, and the first try
+  the whole guard accepts is taken. The drift from the self-motion is second order in
+  it, so each try cuts it fourfold: on the first 200 draws of each arm, 113 of 600
+  `hint-nn` episodes went deeper (none less deep, no contact), `tracking` stops fell
+  from 27 to 2, and the median depth went from 0.822 to 0.832 of `distance`'s
+  (`distance`, which backs off too, went deeper in 48).
 * *Too little redundancy to bring a link in along the path* (`cone` deeper in; planar3
   r0, a straight tube, stopped at 0.96 m where `distance` reaches 2.03 m). With the
   end-effector and joint 3 on the path, a 3-link arm has no freedom left: from a base

@@ -391,14 +391,15 @@ def backoff(
     stopped with the first refusal's reason. Returns the proposal and the reasons (0:
     accepted)."""
     refused = active & prop.finite & (why > 0)
-    first = why
-    dth, J = prop.step.dtheta, prop.step.jacobian
+    first, finite = why, prop.finite
+    dth, J = prop.step.dtheta, prop.step.jacobian  # zero where not finite (propose_stage)
     task = (torch.linalg.pinv(J) @ (J @ dth[..., None]))[..., 0]
     null = dth - task
     for k in range(1, fx.config.backoff + 1):
         # the rows accepted so far keep the step they were accepted with
         dth = torch.where(refused[:, None], task + 0.5**k * null, dth)
-        prop = propose(dth)
+        # a row whose controller failed keeps its flag (its step here is the zero step)
+        prop = replace(propose(dth), finite=finite)
         take = refused & (fx.guard.check(prop.step) == 0)
         why = torch.where(take, 0, why)
         refused = refused & ~take

@@ -150,9 +150,10 @@ def test_unguarded_and_empty_guard():
 
 
 def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
-    """:func:`hintik.online.backoff` on three episodes against a stand-in guard: episode 0
+    """:func:`hintik.online.backoff` on four episodes against a stand-in guard: episode 0
     is refused until its self-motion is a quarter (accepted at the second try), episode 1
-    is accepted as it is, episode 2 refused at every try. The task part and the null space
+    is accepted as it is, episode 2 refused at every try, episode 3's controller failed
+    (its zero step is never tried and it stays flagged). The task part and the null space
     come from numpy's least squares here, not from the code under test."""
     import numpy as np
 
@@ -160,27 +161,29 @@ def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
     from hintik.online import Proposal, backoff
 
     g = torch.Generator().manual_seed(3)
-    J = torch.randn(3, 2, 4, generator=g, dtype=torch.float64)
-    dth = torch.randn(3, 4, generator=g, dtype=torch.float64)
+    J = torch.randn(4, 2, 4, generator=g, dtype=torch.float64)
+    dth = torch.randn(4, 4, generator=g, dtype=torch.float64)
+    dth[3] = 0.0  # what propose_stage makes of a failed controller's step
 
     def split(Jb: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         task = np.linalg.lstsq(Jb, Jb @ d, rcond=None)[0]  # minimum-norm: in J's row space
         return task, d - task
 
-    parts = [split(J[b].numpy(), dth[b].numpy()) for b in range(3)]
+    parts = [split(J[b].numpy(), dth[b].numpy()) for b in range(4)]
     null0 = float(np.linalg.norm(parts[0][1]))
 
-    def proposal(d: torch.Tensor) -> Proposal:
-        step = Candidate(dtheta=d, theta=d, ee=torch.zeros(3, 3), target=torch.zeros(3, 3),
-                         jacobian=J, dp=torch.zeros(3, 2), out_of_reach=torch.zeros(3, dtype=bool))
+    def proposal(d: torch.Tensor, finite: bool = True) -> Proposal:
+        step = Candidate(dtheta=d, theta=d, ee=torch.zeros(4, 3), target=torch.zeros(4, 3),
+                         jacobian=J, dp=torch.zeros(4, 2), out_of_reach=torch.zeros(4, dtype=bool))
+        ok = torch.tensor([True, True, True, finite])  # a zero step is finite
         return Proposal(step=step, kin=None, links=None, projection=None,  # type: ignore[arg-type]
-                        finite=torch.ones(3, dtype=torch.bool))
+                        finite=ok)
 
     class StandIn:
         def check(self, c: Candidate) -> torch.Tensor:
-            null = [np.linalg.norm(split(J[b].numpy(), c.dtheta[b].numpy())[1]) for b in range(3)]
+            null = [np.linalg.norm(split(J[b].numpy(), c.dtheta[b].numpy())[1]) for b in range(4)]
             return torch.tensor([REASONS.index("tracking") if null[0] > 0.3 * null0 else 0,
-                                 0, REASONS.index("cone")])
+                                 0, REASONS.index("cone"), REASONS.index("cone")])
 
     class Fx:
         config = RunConfig(backoff=3)
@@ -193,9 +196,11 @@ def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
         return proposal(d)
 
     first = Fx.guard.check(proposal(dth).step)
-    prop, why = backoff(Fx, torch.ones(3, dtype=torch.bool), proposal(dth), first,  # type: ignore[arg-type]
-                        propose)
-    assert why.tolist() == [0, 0, REASONS.index("cone")]
+    prop, why = backoff(Fx, torch.ones(4, dtype=torch.bool), proposal(dth, finite=False),  # type: ignore[arg-type]
+                        first, propose)
+    assert why.tolist()[:3] == [0, 0, REASONS.index("cone")]
+    assert prop.finite.tolist() == [True, True, True, False]
+    assert torch.equal(prop.step.dtheta[3], dth[3])
     assert len(tries) == 3  # episode 2 keeps it trying to the end
     got = prop.step.dtheta
     task0, null0v = parts[0]
