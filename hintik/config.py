@@ -56,7 +56,7 @@ class RunConfig:
         backoff: where the guard refuses a step, the step is tried again with its
             self-motion (the part in the Jacobian's null space: the hint's
             reconfiguration) halved, up to this many times, before the episode stops
-            (:func:`hintik.online.backoff_stage`); 0: it stops at once. On by default
+            (:func:`hintik.online.backoff`); 0: it stops at once. On by default
             (issue 12); :meth:`without_safety` sets 0.
     """
 

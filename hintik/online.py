@@ -67,9 +67,9 @@ class Command:
 
     Attributes:
         theta: ``(B, n)`` [rad] the joint angles to go to (theta + dtheta where accepted,
-            theta where not).
-        dtheta: ``(B, n)`` [rad] the step; accepted: ``(B,)`` bool, the step was accepted
-            (the others do not move: they have ended, or end now).
+            theta where not: a step the guard refused is never commanded).
+        dtheta: ``(B, n)`` [rad] the step (0 where not accepted); accepted: ``(B,)`` bool,
+            the step was accepted (the others do not move: they have ended, or end now).
         status, reason: ``(B,)`` long codes (:data:`hintik.status.STATUS`, ``REASONS``).
         target: ``(B, 3)`` [m] p_d; hint: ``(B, n)`` [rad] theta_h (NaN without hints).
         iters: ``(B,)`` the controller's online iterations.
@@ -385,15 +385,20 @@ def backoff(
     only the self-motion is scaled, by 1/2, 1/4, ... So the end-effector still follows
     p_d, and what the self-motion costs at second order (the end-effector's drift from a
     large self-motion near a singular pose, the common cause of ``tracking`` in an
-    entrance from a folded start) falls fourfold each time. Every try is checked by the
+    entrance from a folded start) falls about fourfold each time (its cross term with the
+    task part twofold). ``J^+`` is ``torch.linalg.pinv`` (SVD, its default tolerance):
+    at an exactly singular pose (a singular value below ``max(m, n)`` ulps of the largest)
+    the direction the task has lost counts as self-motion. Every try is checked by the
     whole guard, as the step itself was. The episodes whose step was accepted keep it bit
     for bit (their rows of every try are that step); those refused at every try are
-    stopped with the first refusal's reason. Returns the proposal and the reasons (0:
-    accepted)."""
+    stopped with the first refusal's reason (``why`` is set to 0 only where a try is
+    taken). Returns the proposal and the reasons (0: accepted)."""
     refused = active & prop.finite & (why > 0)
-    first, finite = why, prop.finite
+    finite = prop.finite
     dth, J = prop.step.dtheta, prop.step.jacobian  # zero where not finite (propose_stage)
-    task = (torch.linalg.pinv(J) @ (J @ dth[..., None]))[..., 0]
+    # only the refused rows' Jacobians (an unused row may hold anything, even NaN)
+    Jr = torch.where(refused[:, None, None], J, 0.0)
+    task = (torch.linalg.pinv(Jr) @ (Jr @ dth[..., None]))[..., 0]
     null = dth - task
     for k in range(1, fx.config.backoff + 1):
         # the rows accepted so far keep the step they were accepted with
@@ -405,7 +410,7 @@ def backoff(
         refused = refused & ~take
         if not bool(refused.any()):
             break
-    return prop, torch.where(refused, first, why)
+    return prop, why
 
 
 def guard_stage(
@@ -417,7 +422,7 @@ def guard_stage(
     (:func:`backoff`, with ``propose``: the proposal of another joint step). Returns
     ``(B,)`` bool, the steps accepted, and the proposal they take."""
     why = fx.guard.check(prop.step)
-    if fx.config.backoff and bool((active & prop.finite & (why > 0)).any()):
+    if fx.config.backoff and fx.config.guard and bool((active & prop.finite & (why > 0)).any()):
         prop, why = backoff(fx, active, prop, why, propose)
     run_ok = active & prop.finite
     blocked = run_ok & (why > 0)
@@ -666,10 +671,11 @@ def _cycle(fx: Setup, robot: RobotState) -> Command:
     ok, prop = guard_stage(fx, robot, active, prop, lambda dth: propose_stage(
         fx, robot, active, replace(out, dtheta=dth), target, far, dp, J, segs))
     apply_stage(fx, robot, prop, ok, dtheta_h, win)
-    return Command(theta=prop.step.theta, dtheta=prop.step.dtheta, accepted=ok,
-                   status=robot.status, reason=robot.reason, target=target, hint=theta_h,
-                   iters=out.iters.masked_fill(~active, 0),
-                   tracking=active & ~robot.entering & ok, points=prop.kin.points)
+    # a refused step is not commanded: those rows stay where they are
+    return Command(theta=robot.theta, dtheta=prop.step.dtheta.masked_fill(~ok[:, None], 0.0),
+                   accepted=ok, status=robot.status, reason=robot.reason, target=target,
+                   hint=theta_h, iters=out.iters.masked_fill(~active, 0),
+                   tracking=active & ~robot.entering & ok, points=robot.kin.points)
 
 
 def _start(

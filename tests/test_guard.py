@@ -180,14 +180,21 @@ def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
                         finite=ok)
 
     class StandIn:
+        calls = 0
+
         def check(self, c: Candidate) -> torch.Tensor:
-            null = [np.linalg.norm(split(J[b].numpy(), c.dtheta[b].numpy())[1]) for b in range(4)]
-            return torch.tensor([REASONS.index("tracking") if null[0] > 0.3 * null0 else 0,
-                                 0, REASONS.index("cone"), REASONS.index("cone")])
+            null0_now = np.linalg.norm(split(J[0].numpy(), c.dtheta[0].numpy())[1])
+            later = self.calls > 0  # episode 2 is refused for another reason at each try
+            self.calls += 1
+            return torch.tensor([REASONS.index("tracking") if null0_now > 0.3 * null0 else 0,
+                                 0, REASONS.index("clearance" if later else "cone"),
+                                 REASONS.index("cone")])
 
     class Fx:
         config = RunConfig(backoff=3)
         guard = StandIn()
+
+    J[3, 0, 0] = math.nan  # an episode that is not tried: its Jacobian is never used
 
     tries: list[torch.Tensor] = []
 
@@ -198,7 +205,7 @@ def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
     first = Fx.guard.check(proposal(dth).step)
     prop, why = backoff(Fx, torch.ones(4, dtype=torch.bool), proposal(dth, finite=False),  # type: ignore[arg-type]
                         first, propose)
-    assert why.tolist()[:3] == [0, 0, REASONS.index("cone")]
+    assert why.tolist()[:3] == [0, 0, REASONS.index("cone")]  # the first refusal's
     assert prop.finite.tolist() == [True, True, True, False]
     assert torch.equal(prop.step.dtheta[3], dth[3])
     assert len(tries) == 3  # episode 2 keeps it trying to the end
@@ -213,7 +220,7 @@ def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
                                    rtol=0, atol=1e-12)
 
 
-def test_backoff_zero_stops_at_the_first_refusal() -> None:
+def test_backoff_settings() -> None:
     from hintik.config import RunConfig
     from hintik.errors import ConfigError
 

@@ -66,7 +66,10 @@ def test_online_ik_with_its_own_scans_runs_the_simulated_episode():
             scan = scan_of(*ik.sensor_pose(rows=torch.nonzero(wanted).squeeze(1)))
             scans += 1
         cmd = ik.step(scan)
-        thetas.append(cmd.theta[0] if bool(cmd.accepted[0]) else thetas[-1])
+        thetas.append(cmd.theta[0])  # what a robot is told to go to, accepted or not
+    # the last step was refused (the episode ended): it is not commanded
+    assert not bool(cmd.accepted[0])
+    assert torch.equal(thetas[-1], thetas[-2]) and not bool(cmd.dtheta.any())
     T = int(ref.length[0])
     got = torch.stack(thetas).numpy()
     assert scans >= 5  # the path was replanned from the user's scans

@@ -218,22 +218,28 @@ def test_random_episodes_inside_no_contact():
 
 def test_a_folded_start_goes_in_with_the_backoff():
     """Random episode 192 of planar4 starts outside the mouth with link 3 folded back on
-    link 2 (joint 3 at -175 deg, near the singular pose at 180). The entrance's self-motion
-    out of it moves the end-effector more than ``tracking_tol`` at a full step: without
-    the backoff the episode stops ``tracking`` within a few steps; with it (the default)
-    the steps' self-motion is halved where needed and the arm goes in, touching nothing
-    (our own brute-force check)."""
+    link 2 (joint 3 at -175 deg, near the singular pose at 180). The entrance's
+    self-motion out of it moves the end-effector more than ``tracking_tol`` at a full
+    step: without the backoff the episode stops ``tracking`` within a few steps; with it
+    (the default) the steps' self-motion is halved where needed and the arm goes in,
+    touching nothing (our own brute-force check). Episode 11 runs in the same batch: the
+    guard never refuses its steps (it ends ``dead_end``), so the backoff of its neighbour
+    leaves it as it was (to the rounding of a batch of another size)."""
     arm = Arm("planar4")
-    sp, th = random_episode(arm, None, np.random.default_rng([1, 192]))
-    assert abs(abs(math.degrees(th[2])) - 180) < 10  # folded
-    runs = {b: simulate(arm, [sp], th[None], RunConfig(max_steps=600, backoff=b), seeds=[192])
-            for b in (0, 3)}
+    eps = [random_episode(arm, None, np.random.default_rng([1, i])) for i in (192, 11)]
+    assert abs(abs(math.degrees(eps[0][1][2])) - 180) < 10  # folded
+    runs = {b: simulate(arm, [e[0] for e in eps], np.stack([e[1] for e in eps]),
+                        RunConfig(max_steps=600, backoff=b), seeds=[192, 11]) for b in (0, 3)}
     stuck, went = runs[0].episode(0), runs[3].episode(0)
     assert (stuck.reason, stuck.metrics.depth) == ("tracking", 0.0)
     assert stuck.metrics.steps < 10
     assert went.metrics.depth > 0.5 and went.status != "collided"
     joints = runs[3].joints[0, : int(runs[3].length[0]) + 1, :, :2]
-    walls = sp.walls[:, :, :2]
+    walls = eps[0][0].walls[:, :, :2]
     d2 = segment_distance2(joints[:, :-1, None], joints[:, 1:, None],
                            walls[None, None, :, 0], walls[None, None, :, 1])
     assert float(d2.min()) > 0
+    a, b = runs[0].episode(1), runs[3].episode(1)
+    assert (a.status, a.reason, a.metrics.steps) == (b.status, b.reason, b.metrics.steps)
+    assert a.reason == "dead_end"
+    np.testing.assert_allclose(b.theta, a.theta, rtol=0, atol=1e-9)
