@@ -171,10 +171,16 @@ def redo(args: Any) -> None:
     controller, in batches of ``--batch``), and put the new rows in place of the old (the
     file is rewritten whole, then renamed over the old one).
 
+    Each batch's new rows are appended to ``safety.redo.csv`` (the journal) as soon as the
+    batch is done; a redo that was interrupted takes them up from there when it is run
+    again with the same arguments, so it loses nothing it finished (delete the journal to
+    start over, e.g. at another revision). The journal is removed once the rows are in.
+
     For a change that acts only where a run used to end with that reason (as going on
     straight where a turn is too sharp acts only where a run used to stop
     ``sharp_turn``): every other row is what this revision computes too."""
     path = Path(args.out) / "safety.csv"
+    journal = path.with_suffix(".redo.csv")
     with path.open() as fh:
         rows = list(csv.DictReader(fh))
     names = args.controllers.split(",")
@@ -184,17 +190,32 @@ def redo(args: Any) -> None:
                 and r["arm"] in args.arms.split(",")):
             todo.setdefault((r["arm"], r["controller"]), []).append(int(r["episode"]))
     new: dict[tuple[str, int, str], dict[str, Any]] = {}
-    for (robot, name), ids in sorted(todo.items()):
-        arm = Arm(robot)
-        for i in range(0, len(ids), args.batch):
-            got = run_group(arm, ARMS.index(robot), ids[i:i + args.batch], [name], args)
-            new.update({(g["arm"], int(g["episode"]), g["controller"]): g for g in got})
+    if journal.exists():
+        with journal.open() as fh:
+            new.update({(g["arm"], int(g["episode"]), g["controller"]): g
+                        for g in csv.DictReader(fh)})
+        print(f"{journal}: {len(new)} rows redone before", file=sys.stderr)
+    fresh = not journal.exists()
+    with journal.open("a", newline="") as jf:
+        jw = csv.DictWriter(jf, fieldnames=COLUMNS)
+        if fresh:
+            jw.writeheader()
+        for (robot, name), ids in sorted(todo.items()):
+            arm = Arm(robot)
+            ids = [i for i in ids if (robot, i, name) not in new]
+            for i in range(0, len(ids), args.batch):
+                got = run_group(arm, ARMS.index(robot), ids[i:i + args.batch], [name], args)
+                jw.writerows(got)
+                jf.flush()
+                os.fsync(jf.fileno())
+                new.update({(g["arm"], int(g["episode"]), g["controller"]): g for g in got})
     tmp = path.with_suffix(".csv.tmp")
     with tmp.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
         w.writerows(new.get((r["arm"], int(r["episode"]), r["controller"]), r) for r in rows)
     os.replace(tmp, path)
+    journal.unlink()
     print(f"redid {len(new)} rows ({args.redo})", file=sys.stderr)
 
 
