@@ -10,11 +10,11 @@ tube and start pose with :func:`hintik.random_tubes.random_episode` from the see
 ``(arm index, i)``, and runs its controllers with seed i. Episodes run in groups of
 ``--batch`` (one batched ``simulate`` per group and controller, one space per
 episode). Each group's rows are appended to ``safety.csv`` as soon as the group is
-done; a rerun with the same ``--out`` skips the groups already there, so an interrupted
-run loses nothing it finished. ``--report`` (also run at the end) writes
-``safety.md`` and figures of the worst cases of the default controller from the csv
-(with ``safety_note.md`` of the same folder, if there is one, after its first lines: how
-the rows were run, where the csv does not say).
+done; a rerun with the same ``--out`` skips the groups (and controllers) already there,
+so an interrupted run loses nothing it finished, and a controller can be added later.
+``--report`` (also run at the end) writes ``safety.md`` and figures of the worst cases of
+the default controller from the csv (with ``safety_note.md`` of the same folder, if there
+is one, after its first lines: how the rows were run, where the csv does not say).
 
 Every episode's contact is checked twice: by the loop (``collided``, certified swept
 clearance) and here, independently, by a brute-force distance between every link
@@ -134,11 +134,12 @@ def run_group(arm: Arm, k: int, seeds: list[int], names: list[str], args: Any
     return rows
 
 
-def done_groups(path: Path) -> set[tuple[str, int]]:
+def done_groups(path: Path) -> set[tuple[str, int, str]]:
+    """``(arm, episode, controller)`` of every row already in ``path``."""
     if not path.exists():
         return set()
     with path.open() as fh:
-        return {(r["arm"], int(r["episode"])) for r in csv.DictReader(fh)}
+        return {(r["arm"], int(r["episode"]), r["controller"]) for r in csv.DictReader(fh)}
 
 
 def run(args: Any) -> None:
@@ -156,11 +157,12 @@ def run(args: Any) -> None:
         arms = args.arms.split(",")
         for first in range(0, per_arm, args.batch):
             for k, robot in enumerate(ARMS):
-                if robot not in arms or (robot, first) in done:
+                todo = [n for n in names if (robot, first, n) not in done]
+                if robot not in arms or not todo:
                     continue
                 count = min(args.batch, per_arm - first)
                 w.writerows(run_group(Arm(robot), k, list(range(first, first + count)),
-                                      names, args))
+                                      todo, args))
                 fh.flush()
                 os.fsync(fh.fileno())
 
