@@ -55,14 +55,21 @@ COLUMNS = ["arm", "episode", "controller", "features", "start", "diameter", "sta
 
 def episodes(arm: Arm, k: int, ids: list[int], cfg: RandomTubeConfig
              ) -> tuple[list[Space], np.ndarray]:
-    """The tubes and start poses of the episodes ``ids`` of arm ``k``."""
+    """The tubes and start poses of the episodes ``ids`` of arm ``k`` (each drawn once per
+    process: a redo of several controllers runs on the same episodes; spaces are frozen)."""
     spaces, poses = [], []
     for i in ids:
-        sp, th = random_episode(arm, cfg, np.random.default_rng([k, i]),
-                                name=f"{arm.name}-r{i}")
+        key = (arm.name, k, i, cfg)
+        if key not in _DRAWN:
+            _DRAWN[key] = random_episode(arm, cfg, np.random.default_rng([k, i]),
+                                         name=f"{arm.name}-r{i}")
+        sp, th = _DRAWN[key]
         spaces.append(sp)
-        poses.append(th)
+        poses.append(th.copy())
     return spaces, np.stack(poses)
+
+
+_DRAWN: dict[tuple[Any, ...], tuple[Space, np.ndarray]] = {}
 
 
 def _seg_dist2(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
