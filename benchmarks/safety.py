@@ -153,6 +153,8 @@ def run(args: Any) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "safety.csv"
+    if path.exists():
+        _cut_torn_line(path)
     done = done_groups(path)
     names = args.controllers.split(",")
     per_arm = math.ceil(args.episodes / len(ARMS))
@@ -164,14 +166,22 @@ def run(args: Any) -> None:
         arms = args.arms.split(",")
         for first in range(0, per_arm, args.batch):
             for k, robot in enumerate(ARMS):
-                todo = [n for n in names if (robot, first, n) not in done]
+                ids = list(range(first, min(first + args.batch, per_arm)))
+                todo = [n for n in names if any((robot, i, n) not in done for i in ids)]
                 if robot not in arms or not todo:
                     continue
-                count = min(args.batch, per_arm - first)
-                w.writerows(run_group(Arm(robot), k, list(range(first, first + count)),
-                                      todo, args))
+                w.writerows(g for g in run_group(Arm(robot), k, ids, todo, args)
+                            if (g["arm"], g["episode"], g["controller"]) not in done)
                 fh.flush()
                 os.fsync(fh.fileno())
+
+
+def _cut_torn_line(path: Path) -> None:
+    """Cut a line that a killed writer left half-written off the end of ``path``."""
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        with path.open("r+b") as fh:
+            fh.truncate(data.rfind(b"\n") + 1)
 
 
 def redo(args: Any) -> None:
@@ -200,6 +210,7 @@ def redo(args: Any) -> None:
             todo.setdefault((r["arm"], r["controller"]), []).append(int(r["episode"]))
     new: dict[tuple[str, int, str], dict[str, Any]] = {}
     if journal.exists():
+        _cut_torn_line(journal)
         with journal.open() as fh:
             new.update({(g["arm"], int(g["episode"]), g["controller"]): g
                         for g in csv.DictReader(fh)})
