@@ -28,6 +28,7 @@ import argparse
 import csv
 import math
 import os
+import pickle
 import platform
 import sys
 import time
@@ -70,6 +71,22 @@ def episodes(arm: Arm, k: int, ids: list[int], cfg: RandomTubeConfig
 
 
 _DRAWN: dict[tuple[Any, ...], tuple[Space, np.ndarray]] = {}
+
+
+def _load_draws(path: str | None) -> None:
+    """``--draws``: the draws a previous call kept (drawing a start pose is an IK solve, a
+    third of a group's time: a redo and the run after it need not draw twice)."""
+    if path and Path(path).exists():
+        with open(path, "rb") as fh:
+            _DRAWN.update(pickle.load(fh))
+
+
+def _save_draws(path: str | None) -> None:
+    if path:
+        tmp = Path(path).with_suffix(".tmp")
+        with tmp.open("wb") as fh:
+            pickle.dump(_DRAWN, fh)
+        os.replace(tmp, path)
 
 
 def _seg_dist2(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
@@ -559,16 +576,21 @@ def main(argv: list[str] | None = None) -> None:
                     help="rerun the episodes whose rows stopped with one of REASONS "
                     "(comma-separated; each controller's own) at this revision and replace "
                     "those rows")
+    ap.add_argument("--draws", metavar="FILE", default=None,
+                    help="keep the episodes' draws (tubes, start poses) in this pickle and "
+                    "take them from it next time (one's own file only: a pickle runs code)")
     ap.add_argument("--before", action="store_true",
                     help="run hintik as it was before issue 12 "
                     "(RunConfig().without_safety()), for comparison")
     args = ap.parse_args(argv)
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
     t0 = time.perf_counter()
+    _load_draws(args.draws)
     if args.redo:
         redo(args)
     elif not args.report:
         run(args)
+    _save_draws(args.draws)
     report(Path(args.out), time.perf_counter() - t0, args.compare)
 
 
