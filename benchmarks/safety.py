@@ -301,9 +301,15 @@ defaults before issue 12); bottom, hintik's defaults now.
 
 **Depth.** The table above says where `hint-nn` stops short of `distance` (which sees the
 walls and uses the tube's whole width). Most of the missing depth is in starts outside
-the mouth, and 274 of the 3,000 `hint-nn` episodes of 2026-12-21 stopped within 5 cm of
-their start (136 `cone`, 85 `tracking`, all but 19 from outside). The mechanisms, each
-seen in reruns of single episodes:
+the mouth: 829 of the 10,002 `hint-nn` episodes with the backoff stopped within 5 cm of
+their start (730 `cone`, 652 of those from outside; 245 `cone` at step 0, 191 of them
+from outside, 141 `planar5`). Before the backoff, 720 of the same first 8,100 had (376 `cone`, 246
+`tracking`); of those 246, the backoff took 49 in (deeper than 5 cm: 26 then stop
+`joint_limit`, 11 `cone`, 11 `dead_end`, 1 `sharp_turn`), but 190 now stop `cone` where
+they stood (7 others otherwise within 5 cm): it moves a folded start off the tracking
+limit, mostly not into the tube. The mechanisms, each seen in reruns of single
+episodes (the counts below are of the first 3,000 episodes of 2026-12-21, before the
+backoff):
 
 * *The first segment into open space* (`cone` at step 0, 72 outside starts, 47 of them
   `planar5`; planar5 r1). From outside, rays beside the tube reach the maximum range
