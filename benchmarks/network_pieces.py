@@ -87,7 +87,6 @@ def rows_for(B: int, reps: int) -> list[tuple[str, float, str]]:
     d_ch = torch.cholesky_solve(rhs, torch.linalg.cholesky_ex(K)[0])
     running = torch.ones(B, dtype=torch.bool)
     step = net._directions(prob, L)
-    saved = [t.clone() for t in (net.U, net.V, net.W)]
 
     def test() -> None:
         res = prob.b - torch.bmm(prob.A, L.Z3[:, :, None])[:, :, 0]
@@ -131,8 +130,6 @@ def rows_for(B: int, reps: int) -> list[tuple[str, float, str]]:
         ("one solve, one iteration (max_iters = 1: problem, 2 forward, test, update)",
          best_us(lambda: net1.solve(dp, dth, J), reps), ""),
     ]
-    for t, s in zip((net.U, net.V, net.W), saved, strict=True):
-        t.copy_(s)
     return out
 
 

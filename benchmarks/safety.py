@@ -158,7 +158,7 @@ def run_group(arm: Arm, k: int, seeds: list[int], names: list[str], args: Any
     return rows
 
 
-def done_groups(path: Path) -> set[tuple[str, int, str]]:
+def done_rows(path: Path) -> set[tuple[str, int, str]]:
     """``(arm, episode, controller)`` of every row already in ``path``."""
     if not path.exists():
         return set()
@@ -170,9 +170,8 @@ def run(args: Any) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "safety.csv"
-    if path.exists():
-        _cut_torn_line(path)
-    done = done_groups(path)
+    _cut_torn_line(path)
+    done = done_rows(path)
     names = args.controllers.split(",")
     per_arm = math.ceil(args.episodes / len(ARMS))
     new = not path.exists()
@@ -194,7 +193,9 @@ def run(args: Any) -> None:
 
 
 def _cut_torn_line(path: Path) -> None:
-    """Cut a line that a killed writer left half-written off the end of ``path``."""
+    """Cut a line that a killed writer left half-written off the end of ``path`` (if any)."""
+    if not path.exists():
+        return
     data = path.read_bytes()
     if data and not data.endswith(b"\n"):
         with path.open("r+b") as fh:
@@ -226,8 +227,8 @@ def redo(args: Any) -> None:
                 and r["arm"] in args.arms.split(",")):
             todo.setdefault((r["arm"], r["controller"]), []).append(int(r["episode"]))
     new: dict[tuple[str, int, str], dict[str, Any]] = {}
+    _cut_torn_line(journal)
     if journal.exists():
-        _cut_torn_line(journal)
         with journal.open() as fh:
             new.update({(g["arm"], int(g["episode"]), g["controller"]): g
                         for g in csv.DictReader(fh)})
@@ -327,10 +328,11 @@ backoff):
   (`RunConfig.backoff` = 3): a refused step is tried again with its self-motion
   `(I - J^+ J) dtheta` halved, up to three times, its task part kept, and the first try
   the whole guard accepts is taken. The drift from the self-motion is second order in
-  it, so each try cuts it fourfold: on the first 200 draws of each arm, 113 of 600
-  `hint-nn` episodes went deeper (none less deep, no contact), `tracking` stops fell
-  from 27 to 2, and the median depth went from 0.822 to 0.832 of `distance`'s
-  (`distance`, which backs off too, went deeper in 48).
+  it, so each try cuts it fourfold: on the 8,100 episodes run before and after it,
+  1,670 `hint-nn` episodes went deeper and 3 less deep (none touching a wall),
+  `tracking` stops fell from 443 to 46, and the median depth went from 0.80 to 0.81 of
+  `distance`'s (`distance`, which backs off too, went deeper in 736 and touched a wall
+  in 178 instead of 157).
 * *Too little redundancy to bring a link in along the path* (`cone` deeper in; planar3
   r0, a straight tube, stopped at 0.96 m where `distance` reaches 2.03 m). With the
   end-effector and joint 3 on the path, a 3-link arm has no freedom left: from a base
