@@ -113,7 +113,7 @@ class RunConfig:
         episode long), and the guard's backoff (``backoff``: a refused step is tried again
         with its self-motion halved before the episode stops)."""
         survey = self.sensor.survey if self.sensor.survey is not None else 2 * math.pi
-        return replace(self, planner=replace(self.planner, corridor=self.cone_margin),
+        return replace(self, planner=replace(self.planner, corridor=self.cone_margin, aim=True),
                        sensor=replace(self.sensor, survey=survey), scan_memory=True,
                        locate_mouth=True, backoff=self.backoff or RunConfig.backoff)
 
@@ -123,6 +123,6 @@ class RunConfig:
         start, no backoff. hintik's defaults before issue 12 (and the paper's, where its guard has a
         cone at all): for comparisons (``benchmarks/safety.py --before``); it collides in
         random tubes (``docs/safety.md``)."""
-        return replace(self, planner=replace(self.planner, corridor=None),
+        return replace(self, planner=replace(self.planner, corridor=None, aim=False),
                        sensor=replace(self.sensor, survey=None), scan_memory=False,
                        locate_mouth=False, backoff=0)

@@ -307,7 +307,9 @@ def hint_stage(
     fx: Setup, robot: RobotState, target: torch.Tensor, segs: Segments, win: Path
 ) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Stage 3: which links are inside, and theta_h. Returns theta_h ``(B, n)`` (NaN
-    without hints) and theta_h - theta (None without hints)."""
+    without hints) and the hint error the controller is given (None without hints;
+    :meth:`~hintik.hints.HintGenerator.error`: theta_h - theta, or for the ``path`` hint
+    the descent direction of its links' angle errors)."""
     joints = robot.kin.points[:, fx.frames]  # (B, n+1, 3)
     tips = project(segs, joints[:, 1:])
     robot.inside = inside_from_arc(tips.arc, robot.inside, fx.config.hysteresis)
@@ -317,7 +319,7 @@ def hint_stage(
                       inside=robot.inside, link_lengths=fx.link_lengths,
                       axis_sign=fx.axis_sign, psi_max=robot.psi_max, tips=tips, segs=segs)
     theta_h = robot.hints(ctx)
-    return theta_h, theta_h - robot.theta
+    return theta_h, robot.hints.error(ctx, theta_h)
 
 
 def control_stage(
@@ -665,8 +667,10 @@ def _cycle(fx: Setup, robot: RobotState) -> Command:
     active = robot.active
     target, far = advance_stage(fx, robot, active)
     segs, win = robot.window.get(robot.path)
-    theta_h, dtheta_h = hint_stage(fx, robot, target, segs, win)
-    out, dp, J = control_stage(fx, robot, active, target, far, dtheta_h)
+    theta_h, y = hint_stage(fx, robot, target, segs, win)
+    # the entrance settles on theta_h - theta itself, whatever error the controller is given
+    dtheta_h = None if y is None else theta_h - robot.theta
+    out, dp, J = control_stage(fx, robot, active, target, far, y)
     prop = propose_stage(fx, robot, active, out, target, far, dp, J, segs)
     ok, prop = guard_stage(fx, robot, active, prop, lambda dth: propose_stage(
         fx, robot, active, replace(out, dtheta=dth), target, far, dp, J, segs))
@@ -688,10 +692,13 @@ def _start(
     B, n = th.shape
     zeros = torch.zeros(B, dtype=torch.long, device=dev)
     frame = sensor.config.frame(kin.rotation)  # the sensor's X_s is eq. (4)'s X_e
-    head = sensor.heading(scan, frame, needed=fx.needed)
+    xe = frame[:, :, 0]
+    # the start's aim, on the sides with no wall beside the start (it is not inside)
+    aim = (open_sides(survey, kin.ee, xe, frame[:, :, 1], diam, sensor.config.step)
+           if cfg.planner.aim and survey is not None else False)
+    head = sensor.heading(scan, frame, needed=fx.needed, aim=aim)
     path, fail = append_segment(new_path(B, cfg.planner.max_segments, kin.ee), cfg.planner,
                                 head, scan, diam, torch.ones(B, dtype=torch.bool, device=dev))
-    xe = frame[:, :, 0]
     nan_n = torch.full((B, n), math.nan, dtype=th.dtype, device=dev)
     robot = RobotState(
         theta=th, kin=kin, path=path,
@@ -722,6 +729,25 @@ def _start(
         # stays at the path's start
         robot.mouth = mouth_arc([scan, survey], kin.ee, path.dirs[:, 0], diam)
     return robot
+
+
+def open_sides(survey: Scan, start: torch.Tensor, way: torch.Tensor, left: torch.Tensor,
+               diameter: torch.Tensor, step: float) -> torch.Tensor:
+    """``(B, 2)`` bool: no wall beside the start (``(B, 3)``) on its left and on its right
+    (``left`` ``(B, 3)``, Y_e, across the unit ``way``, X_e): no survey hit within one
+    diameter of the way's line that lies behind the start, or ahead of it by less than
+    two ray spacings at half a diameter (``(d_r / 2) tan(2 step)``). From inside a tube,
+    or at its mouth, the survey's rays across the way hit the wall beside the start on
+    both sides; from a start in front of the mouth the walls begin ahead of it."""
+    B = start.shape[0]
+    rel = survey.points.reshape(B, -1, 3) - start[:, None]
+    hit = survey.hit.reshape(B, -1)
+    a = (rel * way[:, None]).sum(-1)
+    b = (rel * left[:, None]).sum(-1)
+    r = torch.linalg.vector_norm(rel - a[..., None] * way[:, None], dim=-1)
+    ahead = diameter / 2 * math.tan(2 * step)
+    near = hit & (a <= ahead[:, None]) & (r <= diameter[:, None])
+    return torch.stack([~(near & (b > 0)).any(-1), ~(near & (b < 0)).any(-1)], dim=-1)
 
 
 def mouth_arc(scans: list[Scan], start: torch.Tensor, way: torch.Tensor,

@@ -80,6 +80,13 @@ class PlannerConfig:
             is the guard's default ``cone_margin`` (:meth:`hintik.RunConfig.with_safety`
             sets it to the run's); ``None``: neither check, as before issue 12 and as the
             paper is written (:meth:`hintik.RunConfig.without_safety`).
+        aim: the first segment starts along the start's aim: where the first scan's
+            chosen interval (the bisector of its maximum-range rays) does not hold the
+            ray along X_e and that ray is open for a segment, the first heading is X_e
+            (:meth:`hintik.sensor.ExploringSensor.heading`; centred like any segment).
+            From a start outside the mouth the maximum-range rays are those beside the
+            tube. ``False``: the bisector, as the paper is written
+            (:meth:`hintik.RunConfig.without_safety`).
     """
 
     kind: str = "centered"
@@ -90,6 +97,7 @@ class PlannerConfig:
     max_segments: int = 64
     depth: float = math.inf
     corridor: float | None = 0.9
+    aim: bool = True
 
     def __post_init__(self) -> None:
         if self.kind not in PLANNERS:

@@ -366,6 +366,7 @@ class ExploringSensor:
         rotation: torch.Tensor,
         preferred: torch.Tensor | None = None,
         needed: float | None = None,
+        aim: bool | torch.Tensor = False,
     ) -> Heading:
         """The bisector heading of a scan (the controller's side: it sees only ranges).
 
@@ -376,6 +377,19 @@ class ExploringSensor:
                 among several intervals (default: X_e).
             needed: [m] range a ray needs to count as open when none reaches the maximum
                 (default ``min_opening``).
+            aim: the start's heading (``PlannerConfig.aim``; ``True``, or ``(B, 2)``
+                bool: whether it may apply where the interval lies left (gamma_z > 0)
+                and right of X_s, :func:`hintik.online.open_sides`): where the chosen interval
+                is of rays at the maximum range out to the sweep's edge and does not
+                hold the ray along X_s, and that ray is open (at least ``min_opening``),
+                the heading is that ray. From a start outside the mouth the rays beside
+                the tube, out to the sweep's edge, reach the maximum range while those
+                into it hit a cap or a bend, so the bisector of the maximum-range rays
+                points into the open space beside the tube; the start pose's X_e is
+                where the operator aims the arm, the way in. From inside a tube (or at
+                its mouth) the rays at the sweep's edge hit its walls, unless the tube is
+                wider than ``2 max_range sin(sweep / 2)`` (2.6 m by default) or turns
+                sharply right at the start (``docs/interpretation.md``).
         """
         cfg = self.config
         R = scan.ranges
@@ -414,12 +428,19 @@ class ExploringSensor:
         lo = pos.floor().long().clamp(0, Nz - 1)
         hi = (lo + 1).clamp(max=Nz - 1)
         opening = torch.minimum(rng[ar, lo], rng[ar, hi])
+        ok = valid.any(-1)
+        if aim is not False:
+            take, ay, az = _aim(scan, f[ar, k], l_[ar, k], g_y, ok & any_max, aim, g_z > 0,
+                                cfg.min_opening)
+            g_z = torch.where(take, gz[az], g_z)
+            g_y = torch.where(take, scan.gamma_y[ay], g_y)
+            w = w.masked_fill(take, 0.0)
+            opening = torch.where(take, R[:, ay, az], opening)
         u_local = torch.stack(
             [torch.cos(g_z) * torch.cos(g_y), torch.sin(g_z) * torch.cos(g_y), -torch.sin(g_y)],
             dim=-1,
         )
         direction = torch.einsum("bij,bj->bi", rotation, u_local)
-        ok = valid.any(-1)
         return Heading(
             gamma_y=g_y,
             gamma_z=g_z,
@@ -429,6 +450,27 @@ class ExploringSensor:
             at_max=any_max,
             ok=ok,
         )
+
+
+def _aim(scan: Scan, first: torch.Tensor, last: torch.Tensor, g_y: torch.Tensor,
+         at_max: torch.Tensor, aim: bool | torch.Tensor, left: torch.Tensor,
+         min_opening: float) -> tuple[torch.Tensor, int, int]:
+    """Where :meth:`ExploringSensor.heading`'s ``aim`` takes the ray along X_s: ``(B,)``
+    bool, and that ray's plane and sweep index. ``first``, ``last`` ``(B,)``: the chosen
+    run's ray indices, ``g_y`` its plane's angle; ``at_max``: a run at the maximum range
+    was chosen; ``left`` ``(B,)``: the run lies left of X_s (``aim`` ``(B, 2)``: the sides
+    it may apply on)."""
+    gz = scan.gamma_z
+    # the ray along X_s: the plane and the sweep angle nearest 0
+    ay, az = int(scan.gamma_y.abs().argmin()), int(gz.abs().argmin())
+    holds = (scan.gamma_y[ay] == g_y) & (gz[first] <= gz[az]) & (gz[az] <= gz[last])
+    # a run at the maximum range out to the sweep's edge: the scan looks past the walls
+    # there (from inside a tube the edge rays hit its walls)
+    edge = (first == 0) | (last == gz.shape[0] - 1)
+    take = at_max & edge & ~holds & (scan.ranges[:, ay, az] >= min_opening)
+    if isinstance(aim, torch.Tensor):
+        take = take & torch.where(left, aim[:, 0], aim[:, 1])
+    return take, ay, az
 
 
 def _mix(x: torch.Tensor) -> torch.Tensor:

@@ -16,6 +16,7 @@ from hintik.hints import (
     PathHint,
     inside_from_arc,
     link_angles,
+    link_metric,
     make_hint,
     place_behind,
     to_joint_hint,
@@ -188,6 +189,50 @@ def test_path_hint_places_inside_joints_on_the_path() -> None:
     np.testing.assert_allclose(got[0].numpy(), target[0].numpy(), atol=1e-12)
 
 
+@pytest.mark.parametrize("signs", [(1.0, 1.0, 1.0, 1.0), (1.0, -1.0, 1.0, -1.0)])
+def test_link_metric_is_the_gradient_of_the_link_angle_error(signs) -> None:
+    """``link_metric(dtheta) = -grad_theta 1/2 |a_h - a(theta)|^2`` at theta, the link
+    angles ``a`` from a planar chain's forward kinematics (autograd through atan2 of the
+    links' directions, not the code's cumulative sum), with ``a_h = a(theta + dtheta)``."""
+    s = torch.tensor(signs, dtype=T)
+    a_len = torch.tensor([1.0, 0.7, 0.5, 0.3], dtype=T)
+
+    def angles(th: torch.Tensor) -> torch.Tensor:
+        phi = torch.cumsum(s * th, -1)
+        d = torch.stack([a_len * torch.cos(phi), a_len * torch.sin(phi)], -1)
+        return torch.atan2(d[..., 1], d[..., 0])
+
+    gen = torch.Generator().manual_seed(3)
+    th = (torch.rand(5, 4, generator=gen, dtype=T) - 0.5) * 2.0
+    dth = (torch.rand(5, 4, generator=gen, dtype=T) - 0.5) * 0.2
+    target = angles(th + dth).detach()
+    x = th.clone().requires_grad_(True)
+    (0.5 * ((target - angles(x)) ** 2).sum()).backward()
+    assert x.grad is not None
+    torch.testing.assert_close(link_metric(dth, s), -x.grad, rtol=0, atol=1e-12)
+
+
+def test_the_link_metric_turns_a_folded_start_toward_its_hint() -> None:
+    """planar3 from the folded start of random episode 71 (its second link turned back
+    onto the first), the end-effector held: the path hint sets only the last link (to the
+    way in, 28 deg clockwise of where it is) and the others keep their angles. The
+    self-motion of the joint-space error ``theta_h - theta`` turns the last link the other
+    way (its angle error grows), the link metric's turns it toward its angle."""
+    arm = Arm("planar3")
+    th = torch.tensor(np.radians([[-99.7, -174.8, -57.5]]), dtype=T)
+    kin = arm.kinematics(th)
+    J = kin.jacobian[:, :2]
+    N = torch.eye(3, dtype=T) - torch.linalg.pinv(J) @ J
+    da = torch.tensor([[0.0, 0.0, math.radians(-28.0)]], dtype=T)  # the last link only
+    s = torch.ones(3, dtype=T)
+    joint_error = da - torch.cat([torch.zeros(1, 1, dtype=T), da[:, :-1]], 1)  # L^-1 da
+    for y, sign in ((joint_error, 1.0), (link_metric(joint_error, s), -1.0)):
+        step = (N @ y[..., None])[..., 0]
+        d_last = step.sum(-1)  # the last link's angle change: a_3 = th_1 + th_2 + th_3
+        # d/dt of 1/2 da_3^2 along the step: -da_3 * d_last; > 0 grows, < 0 shrinks
+        assert sign * float(-da[0, 2] * d_last[0]) > 0
+
+
 def test_unknown_hint_lists_choices() -> None:
     with pytest.raises(UnknownNameError) as e:
         make_hint("fuzzy")
@@ -258,7 +303,7 @@ def test_entrance_aligns_the_last_link_holding_the_end_effector() -> None:
     arm = Arm("planar4")
     space = Space.load("space3")
     th0 = np.radians(START_POSES["planar4"])
-    r = simulate(arm, space, th0, RunConfig(max_steps=120))
+    r = simulate(arm, space, th0, RunConfig(max_steps=250))
     assert math.degrees(r.psi_e[0]) == pytest.approx(28.0, abs=1.0)  # eq. (4)
     ee = r.joints[0, :, -1]
     # during the entrance the end-effector stays at the mouth
@@ -284,10 +329,11 @@ def test_dead_end_stops_blocked_before_the_cap() -> None:
 
 
 # max_steps: enough for at least two cuts (of 3 rows, one cut each time one finishes);
-# the cap ends the rest (uncapped, these episodes end after 226-462 steps)
+# the cap ends the rest (uncapped, these episodes end after 226-481 steps; hint-nn's at
+# 288, 437 and 481)
 # (nullspace in the default run; the others, 15-20 s each, with the slow tests)
 @pytest.mark.parametrize(("name", "max_steps"), [
-    pytest.param("hint-nn", 300, marks=pytest.mark.slow), ("nullspace", 300),
+    pytest.param("hint-nn", 450, marks=pytest.mark.slow), ("nullspace", 300),
     pytest.param("distance", 400, marks=pytest.mark.slow)])
 def test_finished_rows_cut_out_equal_episodes_run_alone(name: str, max_steps: int) -> None:
     """Episodes that finish at different steps are cut out of the batch (the controller's

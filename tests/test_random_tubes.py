@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -224,12 +225,19 @@ def test_a_folded_start_goes_in_with_the_backoff():
     (the default) the steps' self-motion is halved where needed and the arm goes in,
     touching nothing (our own brute-force check). Episode 11 runs in the same batch: the
     guard never refuses its steps (it ends ``dead_end``), so the backoff of its neighbour
-    leaves it as it was (to the rounding of a batch of another size)."""
+    leaves it as it was (to the rounding of a batch of another size). The path hint's
+    error in joint space (``metric="joint"``), as before its link metric: with the link
+    metric (the default) the entrance turns the folded links toward the way in and the arm
+    goes in without the backoff too."""
     arm = Arm("planar4")
     eps = [random_episode(arm, None, np.random.default_rng([1, i])) for i in (192, 11)]
     assert abs(abs(math.degrees(eps[0][1][2])) - 180) < 10  # folded
+    joint = RunConfig(max_steps=600, hint_options={"metric": "joint"})
     runs = {b: simulate(arm, [e[0] for e in eps], np.stack([e[1] for e in eps]),
-                        RunConfig(max_steps=600, backoff=b), seeds=[192, 11]) for b in (0, 3)}
+                        replace(joint, backoff=b), seeds=[192, 11]) for b in (0, 3)}
+    link = simulate(arm, eps[0][0], eps[0][1], RunConfig(max_steps=600, backoff=0),
+                    seeds=[192])
+    assert link.episode(0).metrics.depth > 0.5 and link.status[0] != "collided"
     stuck, went = runs[0].episode(0), runs[3].episode(0)
     assert (stuck.reason, stuck.metrics.depth) == ("tracking", 0.0)
     assert stuck.metrics.steps < 10

@@ -179,6 +179,62 @@ def test_mouth_arc_inside_is_the_start_and_without_walls_zero():
     assert float(mouth_arc([sens.survey(o, R, far)], o, way, d)) == 0.0
 
 
+@pytest.mark.parametrize(("mouth_x", "expect"), [(-0.3, (False, False)), (0.0, (False, False)),
+                                              (0.05, (True, True)), (0.2, (True, True))])
+def test_open_sides_are_those_with_no_wall_beside_the_start(mouth_x, expect):
+    """Inside a tube (walls +-0.3 m from -0.3 m behind the start) and at its mouth (the
+    walls begin at the start) the survey's rays across X_e hit a wall beside the start on
+    both sides; 5 cm and 20 cm before the mouth neither side has one (the first hit is
+    the rim, 5 cm ahead, more than (d / 2) tan(2 deg) = 1 cm). One wall only: that side."""
+    from hintik.online import open_sides
+    sens = ExploringSensor(SensorConfig(survey=2 * math.pi))
+    o, R = torch.zeros(1, 3, dtype=torch.float64), torch.eye(3, dtype=torch.float64)[None]
+    d = torch.tensor([0.6], dtype=torch.float64)
+    walls = _tube(mouth_x)
+    got = open_sides(sens.survey(o, R, walls), o, R[:, :, 0], R[:, :, 1], d, sens.config.step)
+    assert tuple(got[0].tolist()) == expect
+    left_only = walls[:, :1]  # the wall at y = +0.3
+    got = open_sides(sens.survey(o, R, left_only), o, R[:, :, 0], R[:, :, 1], d,
+                     sens.config.step)
+    assert tuple(got[0].tolist()) == (expect[0], True)
+
+
+def test_a_start_outside_aims_into_the_tube_not_beside_it():
+    """planar5, random episode 1 (0.2 m before the mouth of a capped tube 0.57 m wide):
+    the first scan's maximum-range rays pass beside the tube, and the bisector planned the
+    first segment 98 deg off X_e, into the open space beside it (``cone`` at step 0, depth
+    0). With the start's aim (``PlannerConfig.aim``) the first segment follows X_e and
+    the arm goes in to the cap, touching nothing (an evaluation of its own)."""
+    import sys
+    from dataclasses import replace
+    from pathlib import Path
+
+    from hintik.arm import Arm
+    from hintik.config import RunConfig
+    from hintik.loop import simulate
+    from hintik.random_tubes import random_episode
+    sys.path.insert(0, str(Path(__file__).parent))
+    from independent import episode_clearance  # an evaluation of its own
+    arm = Arm("planar5")
+    sp, th = random_episode(arm, None, np.random.default_rng([2, 1]))
+    cfg = RunConfig(max_steps=400)
+    bisector = simulate(arm, sp, th, replace(cfg, planner=replace(cfg.planner, aim=False)),
+                        seeds=[1])
+    aimed = simulate(arm, sp, th, cfg, seeds=[1])
+    assert (bisector.status[0], bisector.reason[0], int(bisector.length[0])) == (
+        "blocked", "cone", 0)
+    ep = aimed.episode(0)
+    assert (ep.status, ep.reason) == ("blocked", "dead_end")
+    assert ep.summary()["depth_m"] > 0.9
+    # the first segment is centred between the walls: along the tube's axis
+    seg = ep.path[1] - ep.path[0]
+    axis = sp.centerline[1] - sp.centerline[0]
+    cos = float(seg @ axis) / (np.linalg.norm(seg) * np.linalg.norm(axis))
+    assert cos > math.cos(math.radians(1.0))
+    c = episode_clearance(aimed.joints[0, : int(aimed.length[0]) + 1], sp.walls)
+    assert c.clear, c
+
+
 def test_a_start_outside_goes_in_where_the_cone_at_its_start_stopped_it():
     """planar4, random episode 23 (started 0.22 m before the mouth): with the cone at the
     path's start a middle joint swinging level with it beside the tube stopped the

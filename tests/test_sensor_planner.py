@@ -180,6 +180,48 @@ def test_heading_blocked_by_a_close_dead_end() -> None:
     assert not bool(h.ok[0])  # no ray reaches min_opening = 0.1
 
 
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_aim_from_outside_the_mouth_by_hand(side: float) -> None:
+    """From 0.2 m before the mouth of a capped tube (d 0.6, cap 1.2 m in), on its axis and
+    facing in, a ray at g misses the walls' ends, passing before the mouth, where
+    ``0.3 / tan|g| < 0.2``: only the rays past atan(1.5) = 56.3 deg reach the maximum
+    range, so the bisector heads 58.5 deg off the axis, beside the tube. With ``aim`` the
+    ray along X_s (range 1.4, to the cap) is open: the heading is X_s. Turned by
+    ``side``: the same by symmetry (the walls' ends are at +-d / 2)."""
+    sensor = ExploringSensor(SensorConfig(max_range=1.5, step=math.radians(1.0)))
+    sp = tube(turtle_centerline((0, 0), 0.0, [(0, 1.2)]), 0.6, cap_end=True)
+    yaw = math.radians(5.0) * side  # off the axis by less than the tube's half-angle
+    scan, h, _ = scan_heading(sensor, sp, (-0.2, 0.0, 0.0), yaw)
+    R = torch.tensor(rot_z(yaw))[None]
+    first = math.ceil(math.degrees(math.atan(1.5)) - 5.0 * side * np.sign(h.gamma_z.item()))
+    assert abs(abs(math.degrees(h.gamma_z.item())) - (first + 60) / 2) < 1e-9
+    a = sensor.heading(scan, R, aim=True)
+    assert abs(a.gamma_z.item()) < 1e-15 and a.gamma_y.item() == 0.0  # the grid's 0
+    np.testing.assert_allclose(a.direction[0].numpy(), [math.cos(yaw), math.sin(yaw), 0.0],
+                               atol=1e-15)
+    along = 1.4 / math.cos(yaw)  # the ray along X_s ends on the cap
+    assert abs(a.opening.item() - along) < 1e-9
+
+
+def test_aim_keeps_the_bisector_whose_interval_holds_x_s() -> None:
+    """Inside a straight tube the maximum-range interval holds the ray along X_s: ``aim``
+    changes nothing, bit for bit; nor where the ray along X_s is not open (a cap 0.08 m
+    ahead, nearer than ``min_opening``)."""
+    sensor = ExploringSensor(SensorConfig())
+    for sp, origin, yaw in ((straight_tube(1.0), (1.0, 0.2, 0.0), 0.1),
+                            (tube(turtle_centerline((0, 0), 0.0, [(0, 0.03)]), 0.6,
+                                  cap_end=True), (-0.05, 0.0, 0.0), 0.0)):
+        scan, h, _ = scan_heading(sensor, sp, origin, yaw)
+        R = torch.tensor(rot_z(yaw))[None]
+        h = sensor.heading(scan, R, needed=0.35)
+        a = sensor.heading(scan, R, needed=0.35, aim=True)
+        if origin[0] < 0:  # outside: the bisector is beside the tube, X_s's ray too short
+            assert abs(h.gamma_z.item()) > h.width.item() / 2
+            assert scan.ranges[0, 0, 60].item() < sensor.config.min_opening
+        for name in ("gamma_y", "gamma_z", "direction", "opening", "width", "ok"):
+            assert torch.equal(getattr(h, name), getattr(a, name)), name
+
+
 # ---------------------------------------------------------------- planner
 def test_psi_max_eq3_by_hand() -> None:
     d = torch.tensor([0.5, 1.0, 1.5, 2.0, 2.5], dtype=T)

@@ -31,6 +31,7 @@ __all__ = [
     "make_hint",
     "link_angles",
     "to_joint_hint",
+    "link_metric",
     "wrap",
 ]
 
@@ -96,6 +97,23 @@ def to_joint_hint(ctx: HintContext, target_angles: torch.Tensor, use: torch.Tens
     return ctx.theta + ctx.axis_sign * (da - prev)
 
 
+def link_metric(dtheta: torch.Tensor, axis_sign: torch.Tensor) -> torch.Tensor:
+    """``L^T L dtheta`` for a planar chain, ``L`` the map of joint changes to absolute link
+    angle changes (``da_k = sum_{j <= k} s_j dtheta_j``): the gradient, in joint space, of
+    half the sum of squares of the links' angle errors ``da = L dtheta``.
+
+    A joint-space hint error ``theta_h - theta`` projected on the self-motion is a descent
+    direction of ``|theta_h - theta|^2`` with ``theta_h`` held; a hint that sets only some
+    links (the others keep their current absolute angle, so its ``theta_h`` moves with
+    ``theta``) then has no fixed target in joint space, and the projected step can turn the
+    links it sets away from their angles (a folded start: the last link turned the other
+    way round, ``docs/safety.md``). This is the descent direction of the links' own angle
+    errors, which are fixed where the hint sets them and 0 elsewhere. Where the hint sets
+    every link to a reachable pose, both have the same fixed point, ``theta = theta_h``."""
+    da = torch.cumsum(axis_sign * dtheta, dim=-1)
+    return axis_sign * torch.flip(torch.cumsum(torch.flip(da, [-1]), dim=-1), [-1])
+
+
 HINTS: dict[str, type[HintGenerator]] = {}
 
 
@@ -122,6 +140,11 @@ class HintGenerator(ABC):
     def __call__(self, ctx: HintContext) -> torch.Tensor:
         """theta_h ``(B, n)`` [rad]."""
         return to_joint_hint(ctx, self.link_targets(ctx), ctx.inside)
+
+    def error(self, ctx: HintContext, theta_h: torch.Tensor) -> torch.Tensor:
+        """``(B, n)`` [rad] the hint error the controller removes in the null space (eq.
+        (7)'s ``y``, up to its gain): ``theta_h - theta``, as the paper writes it."""
+        return theta_h - ctx.theta
 
 
 def make_hint(name: str, **options: Any) -> HintGenerator:

@@ -22,6 +22,7 @@ from hintik.hints.base import (
     HintContext,
     HintGenerator,
     link_angles,
+    link_metric,
     register_hint,
     to_joint_hint,
     wrap,
@@ -106,14 +107,28 @@ class PathHint(HintGenerator):
     Args:
         approach: fraction of its length a_j before the mouth at which a link starts
             turning toward the entry direction.
+        metric: the hint error the controller is given (:meth:`error`): ``"link"`` (the
+            default), the descent direction of the links' angle errors
+            (:func:`~hintik.hints.base.link_metric`), or ``"joint"``, ``theta_h - theta``.
+            The hint sets link angles, and the links it does not set follow the arm, so
+            ``theta_h`` is no fixed target in joint space: from a folded start outside
+            the mouth, the joint error's self-motion turned the last link away from the
+            way in and the arm stopped there (``docs/safety.md``).
     """
 
     name = "path"
 
-    def __init__(self, approach: float = 0.5) -> None:
+    def __init__(self, approach: float = 0.5, metric: str = "link") -> None:
         if not (math.isfinite(approach) and approach > 0):
             raise ConfigError(f"path hint: approach must be positive, got {approach!r}")
+        if metric not in ("link", "joint"):
+            raise ConfigError(f"path hint: metric must be 'link' or 'joint', got {metric!r}")
         self.approach = float(approach)
+        self.metric = metric
+
+    def error(self, ctx: HintContext, theta_h: torch.Tensor) -> torch.Tensor:
+        dtheta = theta_h - ctx.theta
+        return link_metric(dtheta, ctx.axis_sign) if self.metric == "link" else dtheta
 
     def __call__(self, ctx: HintContext) -> torch.Tensor:
         arc = ctx.tip_projection().arc  # tips of the links
