@@ -42,7 +42,9 @@ class Recorder(PathHint):
     """The ``path`` hint, recording the fuzzy inputs and its own targets at every call."""
 
     def __init__(self, every: int) -> None:
-        super().__init__()
+        # the joint-space error: the trajectories tuned.json was fitted to (before the
+        # link metric became the path hint's default)
+        super().__init__(metric="joint")
         self.every = every
         self.calls = 0
         self.rows: list[dict[str, torch.Tensor]] = []

@@ -110,19 +110,29 @@ class RunConfig:
         every link off the wall points the recent scans hit: ``clearance``), with a survey
         all round at the start (``sensor.survey = 2 pi``: the walls beside and behind
         where the arm starts, the mouth's when it starts inside, are in that memory all
-        episode long), and the guard's backoff (``backoff``: a refused step is tried again
-        with its self-motion halved before the episode stops)."""
+        episode long), the guard's backoff (``backoff``: a refused step is tried again
+        with its self-motion halved before the episode stops) and the first heading along
+        the start's aim (``planner.aim``), and the ``path`` hint's error in its links' angles
+        (its default ``metric``, where :meth:`without_safety` set ``"joint"``)."""
         survey = self.sensor.survey if self.sensor.survey is not None else 2 * math.pi
+        hint_options = ({k: v for k, v in self.hint_options.items() if k != "metric"}
+                        if self.hint == "path" else self.hint_options)
         return replace(self, planner=replace(self.planner, corridor=self.cone_margin, aim=True),
+                       hint_options=hint_options,
                        sensor=replace(self.sensor, survey=survey), scan_memory=True,
                        locate_mouth=True, backoff=self.backoff or RunConfig.backoff)
 
     def without_safety(self) -> RunConfig:
         """These settings without the safety measures of issue 12: no corridor check
         (``planner.corridor = None``), no scan memory, no survey, the cone from the path's
-        start, no backoff. hintik's defaults before issue 12 (and the paper's, where its guard has a
-        cone at all): for comparisons (``benchmarks/safety.py --before``); it collides in
-        random tubes (``docs/safety.md``)."""
+        start, no backoff, the bisector's first heading, and the ``path`` hint's error in
+        joint space (``metric="joint"``). hintik's defaults before issue 12 (and the
+        paper's, where its guard has a cone at all): for comparisons
+        (``benchmarks/safety.py --before``); it collides in random tubes
+        (``docs/safety.md``)."""
+        hint_options = ({**self.hint_options, "metric": "joint"} if self.hint == "path"
+                        else self.hint_options)
         return replace(self, planner=replace(self.planner, corridor=None, aim=False),
+                       hint_options=hint_options,
                        sensor=replace(self.sensor, survey=None), scan_memory=False,
                        locate_mouth=False, backoff=0)

@@ -492,7 +492,8 @@ class HintNetwork(nn.Module):
 
         Args:
             dp: (B, m) [m] desired end-effector displacement ``p_d - p``.
-            dtheta_h: (B, n) [rad] hint minus current joints ``theta_h - theta``.
+            dtheta_h: (B, n) [rad] the hint error: hint minus current joints
+                ``theta_h - theta``, or the hint's own (``StepInput.dtheta_h``).
 
         Returns:
             (B, 1+m+n), angles in the network's ``angle_unit``, network dtype and device.

@@ -693,6 +693,9 @@ def _start(
     zeros = torch.zeros(B, dtype=torch.long, device=dev)
     frame = sensor.config.frame(kin.rotation)  # the sensor's X_s is eq. (4)'s X_e
     xe = frame[:, :, 0]
+    if survey is not None and survey.ranges.shape[0] != B:
+        raise ConfigError(f"OnlineIK.reset: the survey holds {survey.ranges.shape[0]} "
+                          f"episodes, theta0 {B}")
     # the start's aim, on the sides with no wall beside the start (it is not inside)
     aim = (open_sides(survey, kin.ee, xe, frame[:, :, 1], diam, sensor.config.step)
            if cfg.planner.aim and survey is not None else False)
@@ -714,9 +717,6 @@ def _start(
     if any(isinstance(lim, Seen) for lim in fx.guard.limits):
         K = robot.window.size  # the scans of the segments the links can still be beside
         H = scan.ranges[0].numel()
-        if survey is not None and survey.ranges.shape[0] != B:
-            raise ConfigError(f"OnlineIK.reset: the survey holds {survey.ranges.shape[0]} "
-                              f"episodes, theta0 {B}")
         robot.seen = SeenMemory.empty(
             B, K, H, len(fx.frames),
             survey=None if survey is None else survey.points.reshape(B, -1, 3),
@@ -735,10 +735,12 @@ def open_sides(survey: Scan, start: torch.Tensor, way: torch.Tensor, left: torch
                diameter: torch.Tensor, step: float) -> torch.Tensor:
     """``(B, 2)`` bool: no wall beside the start (``(B, 3)``) on its left and on its right
     (``left`` ``(B, 3)``, Y_e, across the unit ``way``, X_e): no survey hit within one
-    diameter of the way's line that lies behind the start, or ahead of it by less than
-    two ray spacings at half a diameter (``(d_r / 2) tan(2 step)``). From inside a tube,
-    or at its mouth, the survey's rays across the way hit the wall beside the start on
-    both sides; from a start in front of the mouth the walls begin ahead of it."""
+    diameter of the way's line that lies less than a diameter behind the start, or ahead
+    of it by less than two ray spacings at half a diameter (``(d_r / 2) tan(2 step)``).
+    From inside a tube, or at its mouth, the survey's rays across the way hit the wall
+    beside the start on both sides; from a start in front of the mouth the walls begin
+    ahead of it. In a round pipe the sides are those of Y_e (a hit above or below the
+    start counts for the side it leans to)."""
     B = start.shape[0]
     rel = survey.points.reshape(B, -1, 3) - start[:, None]
     hit = survey.hit.reshape(B, -1)
@@ -746,7 +748,7 @@ def open_sides(survey: Scan, start: torch.Tensor, way: torch.Tensor, left: torch
     b = (rel * left[:, None]).sum(-1)
     r = torch.linalg.vector_norm(rel - a[..., None] * way[:, None], dim=-1)
     ahead = diameter / 2 * math.tan(2 * step)
-    near = hit & (a <= ahead[:, None]) & (r <= diameter[:, None])
+    near = hit & (a <= ahead[:, None]) & (a > -diameter[:, None]) & (r <= diameter[:, None])
     return torch.stack([~(near & (b > 0)).any(-1), ~(near & (b < 0)).any(-1)], dim=-1)
 
 

@@ -81,12 +81,17 @@ class PlannerConfig:
             sets it to the run's); ``None``: neither check, as before issue 12 and as the
             paper is written (:meth:`hintik.RunConfig.without_safety`).
         aim: the first segment starts along the start's aim: where the first scan's
-            chosen interval (the bisector of its maximum-range rays) does not hold the
-            ray along X_e and that ray is open for a segment, the first heading is X_e
-            (:meth:`hintik.sensor.ExploringSensor.heading`; centred like any segment).
-            From a start outside the mouth the maximum-range rays are those beside the
-            tube. ``False``: the bisector, as the paper is written
-            (:meth:`hintik.RunConfig.without_safety`).
+            chosen interval (the bisector of its maximum-range rays) reaches the sweep's
+            edge, does not hold the ray along X_e, and lies on a side where the start's
+            survey saw no wall beside the start, and that ray is open (at least the
+            sensor's ``min_opening``; a first segment shorter than a step then stops the
+            run ``no_opening``), the first heading is X_e
+            (:meth:`hintik.sensor.ExploringSensor.heading`,
+            :func:`hintik.online.open_sides`; centred like any segment). From a start
+            outside the mouth the maximum-range rays are those beside the tube. It needs
+            the survey (``sensor.survey``, taken where ``scan_memory`` or
+            ``locate_mouth`` is on): without one it is off. ``False``: the bisector, as
+            the paper is written (:meth:`hintik.RunConfig.without_safety`).
     """
 
     kind: str = "centered"

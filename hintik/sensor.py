@@ -389,7 +389,10 @@ class ExploringSensor:
                 where the operator aims the arm, the way in. From inside a tube (or at
                 its mouth) the rays at the sweep's edge hit its walls, unless the tube is
                 wider than ``2 max_range sin(sweep / 2)`` (2.6 m by default) or turns
-                sharply right at the start (``docs/interpretation.md``).
+                sharply to either side at the start, which ``(B, 2)`` rules out: there
+                the survey saw the walls beside the start (``docs/interpretation.md``).
+                No ray within half a ray spacing of X_s (an even count of planes or of
+                rays): no aim.
         """
         cfg = self.config
         R = scan.ranges
@@ -430,7 +433,7 @@ class ExploringSensor:
         opening = torch.minimum(rng[ar, lo], rng[ar, hi])
         ok = valid.any(-1)
         if aim is not False:
-            take, ay, az = _aim(scan, f[ar, k], l_[ar, k], g_y, ok & any_max, aim, g_z > 0,
+            take, ay, az = _aim(scan, f[ar, k], l_[ar, k], g_y, ok & any_max, aim,
                                 cfg.min_opening)
             g_z = torch.where(take, gz[az], g_z)
             g_y = torch.where(take, scan.gamma_y[ay], g_y)
@@ -453,23 +456,29 @@ class ExploringSensor:
 
 
 def _aim(scan: Scan, first: torch.Tensor, last: torch.Tensor, g_y: torch.Tensor,
-         at_max: torch.Tensor, aim: bool | torch.Tensor, left: torch.Tensor,
-         min_opening: float) -> tuple[torch.Tensor, int, int]:
+         at_max: torch.Tensor, aim: bool | torch.Tensor, min_opening: float
+         ) -> tuple[torch.Tensor, int, int]:
     """Where :meth:`ExploringSensor.heading`'s ``aim`` takes the ray along X_s: ``(B,)``
     bool, and that ray's plane and sweep index. ``first``, ``last`` ``(B,)``: the chosen
     run's ray indices, ``g_y`` its plane's angle; ``at_max``: a run at the maximum range
-    was chosen; ``left`` ``(B,)``: the run lies left of X_s (``aim`` ``(B, 2)``: the sides
-    it may apply on)."""
+    was chosen; ``aim`` ``(B, 2)``: the sides (left, right of X_s) it may apply on."""
     gz = scan.gamma_z
-    # the ray along X_s: the plane and the sweep angle nearest 0
+    # the ray along X_s: the plane and the sweep angle nearest 0; none within half a ray
+    # spacing of X_s (an even count of planes or of rays): no aim
     ay, az = int(scan.gamma_y.abs().argmin()), int(gz.abs().argmin())
-    holds = (scan.gamma_y[ay] == g_y) & (gz[first] <= gz[az]) & (gz[az] <= gz[last])
+    half = 0.5 * float((gz[1] - gz[0]).abs()) if gz.shape[0] > 1 else 0.0
+    if abs(float(scan.gamma_y[ay])) > half or abs(float(gz[az])) > half:
+        return torch.zeros_like(at_max), ay, az
+    left, right = gz[first] > gz[az], gz[last] < gz[az]
+    holds = (scan.gamma_y[ay] == g_y) & ~left & ~right
     # a run at the maximum range out to the sweep's edge: the scan looks past the walls
     # there (from inside a tube the edge rays hit its walls)
     edge = (first == 0) | (last == gz.shape[0] - 1)
     take = at_max & edge & ~holds & (scan.ranges[:, ay, az] >= min_opening)
     if isinstance(aim, torch.Tensor):
-        take = take & torch.where(left, aim[:, 0], aim[:, 1])
+        # a run of another plane across X_s's sweep angle: both sides must be open
+        take = take & torch.where(left, aim[:, 0], torch.where(right, aim[:, 1],
+                                                                aim[:, 0] & aim[:, 1]))
     return take, ay, az
 
 

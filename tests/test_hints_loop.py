@@ -317,6 +317,22 @@ def test_entrance_aligns_the_last_link_holding_the_end_effector() -> None:
     assert ang < 1.0
 
 
+def test_the_entrance_ends_after_the_first_step_within_the_tolerance_of_the_hint() -> None:
+    """The entrance ends after the first step whose max |theta_h - theta| is below
+    ``entrance_tol`` (the recorded hint of step t is row t + 1, the pose before it row t):
+    the arms' records, not the loop's flag. (On the bundled starts the link metric's
+    error crosses the tolerance at the same step, its error being the last link's.)"""
+    arm = Arm("planar4")
+    r = simulate(arm, Space.load("space3"), np.radians(START_POSES["planar4"]),
+                 RunConfig(max_steps=250))
+    ep = r.episode(0)
+    t1 = int(np.argmax(r.tracking[0]))
+    assert t1 > 5 and not r.tracking[0, :t1].any()
+    gap = np.abs(ep.hint[1 : t1 + 1] - ep.theta[:t1]).max(-1)  # step t: row t
+    tol = RunConfig().entrance_tol
+    assert gap[-1] < tol and (gap[:-1] >= tol).all()
+
+
 def test_dead_end_stops_blocked_before_the_cap() -> None:
     arm = Arm("planar3")
     r = simulate(arm, Space.load("planar3-deadend"), np.radians(START_POSES["planar3"]),

@@ -180,12 +180,15 @@ def test_mouth_arc_inside_is_the_start_and_without_walls_zero():
 
 
 @pytest.mark.parametrize(("mouth_x", "expect"), [(-0.3, (False, False)), (0.0, (False, False)),
+                                              (0.005, (False, False)), (0.015, (True, True)),
                                               (0.05, (True, True)), (0.2, (True, True))])
 def test_open_sides_are_those_with_no_wall_beside_the_start(mouth_x, expect):
     """Inside a tube (walls +-0.3 m from -0.3 m behind the start) and at its mouth (the
     walls begin at the start) the survey's rays across X_e hit a wall beside the start on
-    both sides; 5 cm and 20 cm before the mouth neither side has one (the first hit is
-    the rim, 5 cm ahead, more than (d / 2) tan(2 deg) = 1 cm). One wall only: that side."""
+    both sides, and 5 mm before it (within (d / 2) tan(2 deg) = 10.5 mm); 1.5, 5 and 20 cm
+    before the mouth neither side has one (the first hit, the rim, lies farther ahead).
+    One wall only: that side. A wall 1 m behind the start (beyond a diameter) is not
+    beside it."""
     from hintik.online import open_sides
     sens = ExploringSensor(SensorConfig(survey=2 * math.pi))
     o, R = torch.zeros(1, 3, dtype=torch.float64), torch.eye(3, dtype=torch.float64)[None]
@@ -197,6 +200,10 @@ def test_open_sides_are_those_with_no_wall_beside_the_start(mouth_x, expect):
     got = open_sides(sens.survey(o, R, left_only), o, R[:, :, 0], R[:, :, 1], d,
                      sens.config.step)
     assert tuple(got[0].tolist()) == (expect[0], True)
+    behind = torch.cat([walls, torch.tensor([[[[-1.0, -0.5, 0.0], [-1.0, 0.5, 0.0]]]],
+                                            dtype=torch.float64)], 1)
+    got = open_sides(sens.survey(o, R, behind), o, R[:, :, 0], R[:, :, 1], d, sens.config.step)
+    assert tuple(got[0].tolist()) == expect
 
 
 def test_a_start_outside_aims_into_the_tube_not_beside_it():
@@ -275,3 +282,50 @@ def test_without_a_survey_the_mouth_stays_at_the_paths_start():
     a = simulate(arm, sp, th, replace(base, locate_mouth=True), seeds=[23])
     b = simulate(arm, sp, th, base, seeds=[23])
     assert a.status == b.status and np.array_equal(a.theta, b.theta)
+
+
+def test_aim_changes_the_first_segment_of_no_bundled_start():
+    """Every bundled start (the suite's, the paper's, the 3-D spaces' suggested poses)
+    is inside its space or at its mouth: ``PlannerConfig.aim`` leaves its first segment
+    (direction, length, start) and its status as they are, bit for bit, so the suite,
+    the paper's scenarios and the 3-D suite run as without it."""
+    from dataclasses import replace
+
+    from hintik.arm import Arm
+    from hintik.config import RunConfig
+    from hintik.online import OnlineIK
+    from hintik.scenarios import PAPER_SCENARIOS, suite
+    from hintik.space import Space, bundled_spaces
+    from hintik.world import world_of
+
+    starts: dict[str, list[tuple[object, object]]] = {}
+    for sc in [*suite(), *PAPER_SCENARIOS.values()]:
+        starts.setdefault(sc.robot, []).append((Space.load(sc.space), sc.theta0_deg))
+    for name in bundled_spaces():
+        sp = Space.load(name)
+        if getattr(sp, "kind", "planar") != "planar":
+            for robot, pose in sp.start_poses.items():
+                starts.setdefault(robot, []).append((sp, pose))
+    on = RunConfig()
+    off = replace(on, planner=replace(on.planner, aim=False))
+    count = 0
+    for robot, items in starts.items():
+        arm = Arm(robot)
+        for sp, pose in items:
+            th = torch.tensor(np.radians([pose]), dtype=torch.float64)
+            world = world_of([sp], torch.float64, torch.device("cpu"), planar_arm=arm.is_planar)
+            kin = arm.kinematics(th)
+            firsts = []
+            for cfg in (on, off):
+                ik = OnlineIK(arm, cfg)
+                sens = ExploringSensor(ik.config.sensor)
+                pose_s = ik.sensor_pose(kinematics=kin)
+                ik.reset(th, sp.diameter, sens.scan(*pose_s, world), kinematics=kin,
+                         survey=sens.survey(*pose_s, world))
+                p = ik.state.path
+                firsts.append((p.dirs[:, 0], p.lengths[:, 0], p.vertices[:, 0],
+                               ik.state.status))
+            for a, b in zip(*firsts, strict=True):
+                assert torch.equal(a, b), (robot, sp.name)
+            count += 1
+    assert count >= 60

@@ -203,6 +203,40 @@ def test_aim_from_outside_the_mouth_by_hand(side: float) -> None:
     assert abs(a.opening.item() - along) < 1e-9
 
 
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_aim_applies_only_on_the_sides_given_open(side: float) -> None:
+    """The outside start of the by-hand test above, the bisector on the ``side`` of X_s
+    (the sensor turned the other way): ``aim`` ``(B, 2)`` (left, right) takes X_s only
+    where the bisector's side is open."""
+    sensor = ExploringSensor(SensorConfig(max_range=1.5, step=math.radians(1.0)))
+    sp = tube(turtle_centerline((0, 0), 0.0, [(0, 1.2)]), 0.6, cap_end=True)
+    yaw = math.radians(5.0) * side  # only that side's edge rays pass the wall's end
+    scan, h, _ = scan_heading(sensor, sp, (-0.2, 0.0, 0.0), yaw)
+    R = torch.tensor(rot_z(yaw))[None]
+    assert np.sign(h.gamma_z.item()) == side  # gamma_z > 0: left of X_s
+    own = torch.tensor([[side > 0, side < 0]])  # only the bisector's side open
+    other = ~own
+    assert abs(sensor.heading(scan, R, aim=own).gamma_z.item()) < 1e-15
+    kept = sensor.heading(scan, R, aim=other)
+    assert torch.equal(kept.direction, h.direction) and torch.equal(kept.gamma_z, h.gamma_z)
+
+
+def test_aim_keeps_a_bend_ahead_whose_interval_stops_short_of_the_edge() -> None:
+    """Inside, before a 45 deg bend to the left 0.8 m ahead (d 0.6): the maximum-range
+    rays are those down the bend, off X_s and short of the sweep's edge (the edge rays hit
+    the walls beside the sensor), X_s's ray is open (it meets the bend's outer wall): with
+    both sides given open, ``aim`` still keeps the bisector, bit for bit."""
+    sensor = ExploringSensor(SensorConfig(max_range=1.5))
+    sp = tube(turtle_centerline((0, 0), 0.0, [(0, 1.3), (45, 3.0)]), 0.6)
+    scan, h, _ = scan_heading(sensor, sp, (0.5, 0.0, 0.0), 0.0)
+    R = torch.tensor(rot_z(0.0))[None]
+    assert bool(h.at_max[0]) and abs(h.gamma_z.item()) > h.width.item() / 2  # off X_s
+    assert scan.ranges[0, 0, 60].item() > 0.35  # X_s's ray open
+    assert scan.ranges[0, 0, 0].item() < 1.5 and scan.ranges[0, 0, -1].item() < 1.5
+    a = sensor.heading(scan, R, aim=torch.tensor([[True, True]]))
+    assert torch.equal(a.direction, h.direction) and torch.equal(a.gamma_z, h.gamma_z)
+
+
 def test_aim_keeps_the_bisector_whose_interval_holds_x_s() -> None:
     """Inside a straight tube the maximum-range interval holds the ray along X_s: ``aim``
     changes nothing, bit for bit; nor where the ray along X_s is not open (a cap 0.08 m

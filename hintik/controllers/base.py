@@ -37,7 +37,9 @@ class StepInput:
         theta: ``(B, n)`` [rad] current joint angles.
         jacobian: ``(B, m, n)`` [m/rad] positional Jacobian, task rows only (m = 2 planar).
         dp: ``(B, m)`` [m] desired end-effector displacement p_d - p.
-        dtheta_h: ``(B, n)`` [rad] theta_h - theta, or ``None`` for controllers without hint.
+        dtheta_h: ``(B, n)`` [rad] the hint error (theta_h - theta, or the hint's own
+            :meth:`~hintik.hints.HintGenerator.error`: for the ``path`` hint the descent
+            direction of its links' angle errors), or ``None`` for controllers without hint.
         points: ``(B, F, 3)`` [m] frame origins along the chain (the arm's own kinematics).
         active: ``(B,)`` bool, episodes still running; others may be ignored.
         max_step: [rad] the loop's limit on one joint step; redundancy motion (null-space

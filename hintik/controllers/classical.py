@@ -93,7 +93,8 @@ class Nullspace(Controller):
 class HintPinv(Controller):
     """Eq. (7) with y from the hint: the closed-form counterpart of the hint network.
 
-    dtheta = J^+ dp + (I - J^+ J) k (theta_h - theta).
+    dtheta = J^+ dp + (I - J^+ J) k y, y the hint error (theta_h - theta as the paper writes
+    it; the ``path`` hint's, by default, in its links' angles: ``StepInput.dtheta_h``).
 
     Args:
         gain: k, the fraction of the hint error corrected per control step.

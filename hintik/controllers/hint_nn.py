@@ -1,8 +1,9 @@
 """The hint-input network as a controller (section 4.2, eqs. 22-40).
 
 ``hint-nn`` (the default) trains the network online to follow eq. (7) with
-y = k (theta_h - theta): the Cartesian error through the pseudoinverse plus the
-null-space hint error (``docs/network.md``); its null-space motion is then scaled
+y = k (theta_h - theta) (or the hint's own error, ``StepInput.dtheta_h``): the Cartesian
+error through the pseudoinverse plus the null-space hint error (``docs/network.md``);
+its null-space motion is then scaled
 to the loop's joint-step limit. ``hint-nn-paper`` is the network exactly as
 written: delta_3 = J^T e, eta = 0.1, alpha = 0.9, the full hint error as input,
 degrees inside.
