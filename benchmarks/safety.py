@@ -300,51 +300,64 @@ defaults before issue 12); bottom, hintik's defaults now.
   (`hintik/seen.py`), which made a group of 100 `planar3` episodes 2.4 times faster
   (43 -> 18 s) with the same steps.
 
-**Depth.** The table above says where `hint-nn` stops short of `distance` (which sees the
-walls and uses the tube's whole width). Most of the missing depth is in starts outside
-the mouth: 829 of the 10,002 `hint-nn` episodes with the backoff stopped within 5 cm of
-their start (730 `cone`, 652 of those from outside; 245 `cone` at step 0, 191 of them
-from outside, 141 `planar5`). Before the backoff, 720 of the same first 8,100 had (376 `cone`, 246
-`tracking`); of those 246, the backoff took 49 in (deeper than 5 cm: 26 then stop
-`joint_limit`, 11 `cone`, 11 `dead_end`, 1 `sharp_turn`), but 190 now stop `cone` where
-they stood (7 others otherwise within 5 cm): it moves a folded start off the tracking
-limit, mostly not into the tube. The mechanisms, each seen in reruns of single
-episodes (the counts below are of the first 3,000 episodes of 2026-12-21, before the
-backoff):
+**Depth.** `hint-nn` reaches 0.92 of `distance`'s median depth (0.94 from inside the
+mouth, 0.94 from outside), `hint-pinv` 0.92; on the same draws the run before
+(ec88e2c, under "Other revisions") gave 0.81 (0.88 and 0.75). Two mechanisms, each found
+in reruns of single episodes, were fixed at 87013db; 829 `hint-nn` runs had stopped
+within 5 cm of their start, 152 do now.
 
-* *The first segment into open space* (`cone` at step 0, 72 outside starts, 47 of them
-  `planar5`; planar5 r1). From outside, rays beside the tube reach the maximum range
-  while those into it hit a cap or a bend, so the bisector of the max-range rays points
-  into the open space beside the tube (planar5 r1: 98 deg off X_e), and the cone around
-  that plan holds links that are not in it. The scan alone cannot tell which gap is the
-  way in; the start pose's X_e (where the operator aims the arm) can, but using it for the
-  first segment changes every run, so it waits for a full rerun.
-* *A folded start* (`tracking` at the start, 85 outside starts; planar3 r71, from
-  [-99.7, -174.8, -57.5] deg: the second link folded back onto the first). The entrance
-  turns the arm toward the hint while it holds the end-effector; from such a pose that
-  self-motion runs into a singular configuration, the end-effector drifts by the 1 mm
-  tracking limit and the guard stops it. Without the entrance, five such episodes went
-  0.5-0.75 m in (and stopped `cone`). **Since ec45cf9 the guard backs off** first
-  (`RunConfig.backoff` = 3): a refused step is tried again with its self-motion
-  `(I - J^+ J) dtheta` halved, up to three times, its task part kept, and the first try
-  the whole guard accepts is taken. The drift from the self-motion is second order in
-  it, so each try cuts it fourfold: on the 8,100 episodes run before and after it,
-  1,670 `hint-nn` episodes went deeper and 3 less deep (none touching a wall),
-  `tracking` stops fell from 443 to 46, and the median depth went from 0.80 to 0.81 of
-  `distance`'s (`distance`, which backs off too, went deeper in 736 and touched a wall
-  in 178 instead of 157).
+* *A folded start, turned the wrong way* (`cone` within a few hundred steps at the mouth,
+  most of the outside starts that went nowhere: planar3 r71, from [-99.7, -174.8, -57.5]
+  deg, the second link folded back onto the first). The `path` hint sets the angles of the
+  links at the mouth and leaves the others at their current angles, so its theta_h moves
+  with theta. The null-space projection of `theta_h - theta` lowers `|theta_h - theta|`
+  only for a theta_h held fixed: from r71 the hint wanted the last link 28 deg clockwise,
+  and the self-motion turned it 76 deg anticlockwise in 88 steps (joint 1 turned more than
+  joint 3 came back), until link 3 lay past the located mouth beside the tube and the
+  cone stopped the arm. The controller is now given `L^T L (theta_h - theta)` (L: joint
+  changes to absolute link-angle changes), the descent direction of the links' angle
+  errors (`PathHint(metric="link")`, the default; `hintik.hints.link_metric`, tested
+  against autograd): r71 goes 2.14 m in (`distance` 1.26 m), planar4 r111, r164, r105
+  (stopped at 0) 1.76, 1.94 and 2.64 m. The backoff's test case (planar4 r192) now goes
+  in without the backoff too. Its cost: the metric's gain depends on the pose (the
+  eigenvalues of L^T L on the self-motion span 0.27-12 over planar5 poses), so the
+  entrance converges more slowly where its softest direction leads (planar4 from its
+  bundled start: 132 steps instead of 73).
+* *The first segment into open space* (`cone` at step 0; planar5 r1). From outside, rays
+  beside the tube reach the maximum range while those into it hit a cap or a bend, so the
+  bisector of the maximum-range rays pointed into the open space beside the tube (planar5
+  r1: 98 deg off X_e). Now the first segment follows the start's aim X_e where the chosen
+  interval runs out to the sweep's edge, misses the ray along X_e, and lies on a side
+  where the survey saw no wall beside the start (`PlannerConfig.aim`,
+  docs/interpretation.md); from inside or at the mouth the survey sees those walls and
+  the bisector stays (the first segment of each of the 63 bundled starts is the same bit
+  for bit, `tests/test_seen.py`). planar5 r1 now reaches the cap at 1.01 m, as `distance`
+  does. It changed the first segment of 648 of the 10,002 episodes (175 planar3, 190
+  planar4, 283 planar5; 647 of them starts outside).
+
+What is left, by how `hint-nn`'s runs ended, is in the table above. The mechanisms seen:
+
 * *Too little redundancy to bring a link in along the path* (`cone` deeper in; planar3
-  r0, a straight tube, stopped at 0.96 m where `distance` reaches 2.03 m). With the
-  end-effector and joint 3 on the path, a 3-link arm has no freedom left: from a base
-  0.48 m beside the tube's axis, link 2 meets the path at 26 deg where its cone allows
-  18 deg (asin(d_r / 2 a)). A hint that turns the outer links earlier (`approach` 1 or
-  2 instead of 0.5) went less deep on four such episodes (1.13 -> 1.04 and 0.58 m).
+  r0, a straight tube, stopped at 1.25 m where `distance` reaches 2.03 m; 0.96 m before
+  the link metric). With the end-effector and joint 3 on the path, a 3-link arm has no
+  freedom left: from a base 0.48 m beside the tube's axis, link 2 meets the path at 26
+  deg where its cone allows 18 deg (asin(d_r / 2 a)).
 * *The scan memory's clearance* (`clearance`, 11 %, inside starts in tight tubes): one ray
   spacing at the maximum range (26 mm) is more than the cone leaves in the narrowest
   tubes (0.05 d_r at the cone's edge, 20 mm where d_r = 0.4 m); the hits a scan measures
   on the walls beside the links are closer together (range x 1 deg / cos(incidence):
   5 mm at 0.25 m face-on), so a clearance from each hit's own spacing would be less
   strict and as safe.
+
+**The bundled suite** with the link metric and the aim (87013db, `--controllers hint-
+nn,hint-pinv`; the aim changes no bundled start's first segment and neither change
+touches a controller without hints): 0 collisions in the 144 rows of `hint-nn` and
+`hint-pinv`; 58 deeper (planar3-narrow 1.10 -> 1.91 m, planar4-narrow 2.03 -> 2.38 m),
+74 within 5 mm, 12 less deep by 0.5-6 cm (planar4-deadend 1.09 -> 1.04 m: the last scan
+but one, from the last link's new orientation, centres that segment 4 cm higher and the
+corridor then leaves no segment toward the cap's corner; planar3-bend75R 1.2 cm,
+planar3-bend30L 0.6 cm); mean depth 2.05 -> 2.08 m, worst clearance 31.7 -> 36.0 mm
+(docs/suite.md).
 
 **The bundled suite** (`benchmarks/suite.py`, rerun when these measures became the
 defaults, 2026-12-21, against the run before them): 0 collisions for `hint-nn` (108 runs)
