@@ -342,15 +342,21 @@ What is left, by how `hint-nn`'s runs ended, is in the table above. The mechanis
   the link metric). With the end-effector and joint 3 on the path, a 3-link arm has no
   freedom left: from a base 0.48 m beside the tube's axis, link 2 meets the path at 26
   deg where its cone allows 18 deg (asin(d_r / 2 a)).
-* *The scan memory's clearance* (`clearance`, 11 %, inside starts in tight tubes): one ray
+* *planar4 from outside the mouth* (0.65 of `distance`'s depth, the lowest). Of the 732
+  `hint-nn` runs the two fixes left more than 5 cm less deep, the largest group (206)
+  are `planar4` starts outside that now stop `cone` farther in (planar4 r14: 2.91 m less
+  deep); 41 of the 732 end within 0.3 m of their start. With 4 links the self-motion has
+  two directions, and the metric's pose-dependent gain takes some runs another way. Not
+  yet looked into episode by episode.
+* *The scan memory's clearance* (`clearance`, 14 % from inside, tight tubes): one ray
   spacing at the maximum range (26 mm) is more than the cone leaves in the narrowest
   tubes (0.05 d_r at the cone's edge, 20 mm where d_r = 0.4 m); the hits a scan measures
   on the walls beside the links are closer together (range x 1 deg / cos(incidence):
   5 mm at 0.25 m face-on), so a clearance from each hit's own spacing would be less
   strict and as safe.
 
-**The bundled suite** with the link metric and the aim (87013db, `--controllers hint-
-nn,hint-pinv`; the aim changes no bundled start's first segment and neither change
+**The bundled suite** with the link metric and the aim (87013db, `--controllers
+hint-nn,hint-pinv`; the aim changes no bundled start's first segment and neither change
 touches a controller without hints): 0 collisions in the 144 rows of `hint-nn` and
 `hint-pinv`; 58 deeper (planar3-narrow 1.10 -> 1.91 m, planar4-narrow 2.03 -> 2.38 m),
 74 within 5 mm, 12 less deep by 0.5-6 cm (planar4-deadend 1.09 -> 1.04 m: the last scan
