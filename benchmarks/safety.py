@@ -344,10 +344,14 @@ What is left, by how `hint-nn`'s runs ended, is in the table above. The mechanis
   deg where its cone allows 18 deg (asin(d_r / 2 a)).
 * *planar4 from outside the mouth* (0.65 of `distance`'s depth, the lowest). Of the 732
   `hint-nn` runs the two fixes left more than 5 cm less deep, the largest group (206)
-  are `planar4` starts outside that now stop `cone` farther in (planar4 r14: 2.91 m less
-  deep); 41 of the 732 end within 0.3 m of their start. With 4 links the self-motion has
-  two directions, and the metric's pose-dependent gain takes some runs another way. Not
-  yet looked into episode by episode.
+  are `planar4` starts outside that now stop `cone` farther in; 41 of the 732 end within
+  0.3 m of their start. With 4 links the self-motion has two directions, and the metric's
+  pose-dependent gain takes some runs another way. Not yet looked into episode by
+  episode. Some of the largest losses are not losses: planar4 r14 went 3.89 m along the
+  axis of a tube capped about 1 m in (`distance` stopped at 0.09 m), beside the tube;
+  with the aim it goes in, to 0.98 m, as `distance` now does. Depth is measured along the
+  tube's axis and does not ask whether the arm is in the tube; 60 of the 732 had gone
+  more than 0.5 m past `distance`'s depth of the run before.
 * *The scan memory's clearance* (`clearance`, 14 % from inside, tight tubes): one ray
   spacing at the maximum range (26 mm) is more than the cone leaves in the narrowest
   tubes (0.05 d_r at the cone's edge, 20 mm where d_r = 0.4 m); the hits a scan measures
