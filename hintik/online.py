@@ -305,21 +305,23 @@ def advance_stage(
 
 def hint_stage(
     fx: Setup, robot: RobotState, target: torch.Tensor, segs: Segments, win: Path
-) -> tuple[torch.Tensor, torch.Tensor | None]:
+) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | None]:
     """Stage 3: which links are inside, and theta_h. Returns theta_h ``(B, n)`` (NaN
-    without hints) and the hint error the controller is given (None without hints;
+    without hints), theta_h - theta (what the entrance settles on) and the hint error the
+    controller is given (both None without hints;
     :meth:`~hintik.hints.HintGenerator.error`: theta_h - theta, or for the ``path`` hint
     the descent direction of its links' angle errors)."""
     joints = robot.kin.points[:, fx.frames]  # (B, n+1, 3)
     tips = project(segs, joints[:, 1:])
     robot.inside = inside_from_arc(tips.arc, robot.inside, fx.config.hysteresis)
     if robot.hints is None:
-        return robot.no_hint, None
+        return robot.no_hint, None, None
     ctx = HintContext(theta=robot.theta, joints=joints, target=target, path=win,
                       inside=robot.inside, link_lengths=fx.link_lengths,
                       axis_sign=fx.axis_sign, psi_max=robot.psi_max, tips=tips, segs=segs)
     theta_h = robot.hints(ctx)
-    return theta_h, robot.hints.error(ctx, theta_h)
+    dtheta_h = theta_h - robot.theta
+    return theta_h, dtheta_h, robot.hints.error(ctx, dtheta_h)
 
 
 def control_stage(
@@ -667,9 +669,8 @@ def _cycle(fx: Setup, robot: RobotState) -> Command:
     active = robot.active
     target, far = advance_stage(fx, robot, active)
     segs, win = robot.window.get(robot.path)
-    theta_h, y = hint_stage(fx, robot, target, segs, win)
     # the entrance settles on theta_h - theta itself, whatever error the controller is given
-    dtheta_h = None if y is None else theta_h - robot.theta
+    theta_h, dtheta_h, y = hint_stage(fx, robot, target, segs, win)
     out, dp, J = control_stage(fx, robot, active, target, far, y)
     prop = propose_stage(fx, robot, active, out, target, far, dp, J, segs)
     ok, prop = guard_stage(fx, robot, active, prop, lambda dth: propose_stage(
@@ -731,6 +732,19 @@ def _start(
     return robot
 
 
+def _along_way(scans: list[Scan], start: torch.Tensor, way: torch.Tensor
+               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The points of ``scans`` relative to ``start`` ``(B, 3)`` (``(B, H, 3)``), their arc
+    along the unit ``way`` ``(B, 3)`` and distance from its line (``(B, H)`` each), and
+    which are hits."""
+    B = start.shape[0]
+    rel = torch.cat([s.points.reshape(B, -1, 3) for s in scans], 1) - start[:, None]
+    hit = torch.cat([s.hit.reshape(B, -1) for s in scans], 1)
+    a = (rel * way[:, None]).sum(-1)
+    r = torch.linalg.vector_norm(rel - a[..., None] * way[:, None], dim=-1)
+    return rel, a, r, hit
+
+
 def open_sides(survey: Scan, start: torch.Tensor, way: torch.Tensor, left: torch.Tensor,
                diameter: torch.Tensor, step: float) -> torch.Tensor:
     """``(B, 2)`` bool: no wall beside the start (``(B, 3)``) on its left and on its right
@@ -741,12 +755,8 @@ def open_sides(survey: Scan, start: torch.Tensor, way: torch.Tensor, left: torch
     beside the start on both sides; from a start in front of the mouth the walls begin
     ahead of it. In a round pipe the sides are those of Y_e (a hit above or below the
     start counts for the side it leans to)."""
-    B = start.shape[0]
-    rel = survey.points.reshape(B, -1, 3) - start[:, None]
-    hit = survey.hit.reshape(B, -1)
-    a = (rel * way[:, None]).sum(-1)
+    rel, a, r, hit = _along_way([survey], start, way)
     b = (rel * left[:, None]).sum(-1)
-    r = torch.linalg.vector_norm(rel - a[..., None] * way[:, None], dim=-1)
     ahead = diameter / 2 * math.tan(2 * step)
     near = hit & (a <= ahead[:, None]) & (a > -diameter[:, None]) & (r <= diameter[:, None])
     return torch.stack([~(near & (b > 0)).any(-1), ~(near & (b < 0)).any(-1)], dim=-1)
@@ -763,11 +773,7 @@ def mouth_arc(scans: list[Scan], start: torch.Tensor, way: torch.Tensor,
     the start (with the survey, right beside it: the arc is about 0). Until the links
     pass it they are in front of the mouth, in the free space the scans saw, kept off
     the walls by the scan memory; the cone and the opening start there."""
-    pts = torch.cat([s.points.reshape(start.shape[0], -1, 3) for s in scans], 1)
-    hit = torch.cat([s.hit.reshape(start.shape[0], -1) for s in scans], 1)
-    rel = pts - start[:, None]
-    a = (rel * way[:, None]).sum(-1)
-    r = torch.linalg.vector_norm(rel - a[..., None] * way[:, None], dim=-1)
+    _, a, r, hit = _along_way(scans, start, way)
     near = hit & (a > 0) & (r <= diameter[:, None])
     m = a.masked_fill(~near, math.inf).amin(-1)
     return torch.where(torch.isfinite(m), m, torch.zeros_like(m))

@@ -141,10 +141,11 @@ class HintGenerator(ABC):
         """theta_h ``(B, n)`` [rad]."""
         return to_joint_hint(ctx, self.link_targets(ctx), ctx.inside)
 
-    def error(self, ctx: HintContext, theta_h: torch.Tensor) -> torch.Tensor:
+    def error(self, ctx: HintContext, dtheta_h: torch.Tensor) -> torch.Tensor:
         """``(B, n)`` [rad] the hint error the controller removes in the null space (eq.
-        (7)'s ``y``, up to its gain): ``theta_h - theta``, as the paper writes it."""
-        return theta_h - ctx.theta
+        (7)'s ``y``, up to its gain), from ``dtheta_h = theta_h - theta``: that itself, as
+        the paper writes it."""
+        return dtheta_h
 
 
 def make_hint(name: str, **options: Any) -> HintGenerator:

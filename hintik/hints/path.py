@@ -126,9 +126,8 @@ class PathHint(HintGenerator):
         self.approach = float(approach)
         self.metric = metric
 
-    def error(self, ctx: HintContext, theta_h: torch.Tensor) -> torch.Tensor:
-        dtheta = theta_h - ctx.theta
-        return link_metric(dtheta, ctx.axis_sign) if self.metric == "link" else dtheta
+    def error(self, ctx: HintContext, dtheta_h: torch.Tensor) -> torch.Tensor:
+        return link_metric(dtheta_h, ctx.axis_sign) if self.metric == "link" else dtheta_h
 
     def __call__(self, ctx: HintContext) -> torch.Tensor:
         arc = ctx.tip_projection().arc  # tips of the links
