@@ -10,9 +10,12 @@ link moves at most as far as one of its two ends (a point of a rigid segment is 
 combination of its ends), so while no joint has moved farther than the slack from where
 the arm was when the near set was taken, no point outside the set can have come within
 the clearance, and testing the Q near points alone gives the same answer as testing all.
-A row whose arm moved farther, or which took a new scan, takes a new near set from all
-its points. A pose moves little between steps, so most steps test Q points, not
-thousands (``benchmarks/safety.py`` rows: docs/safety.md).
+A row whose arm moved farther takes a new near set from all its points. A row that took
+a new scan merges it into its set: the Q nearest of its near set and the scan's points,
+with the slack bounded by what the points outside the old set may have come nearer since
+(the old slack less the farthest joint move), so the full set is not read again. A pose
+moves little between steps, so most steps test Q points, not thousands
+(``benchmarks/safety.py`` rows: docs/safety.md).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from dataclasses import dataclass
 
 import torch
 
+from hintik._chunks import row_blocks
 from hintik._rows import Rows
 
 __all__ = ["SeenMemory", "point_link_d2"]
@@ -49,11 +53,14 @@ class SeenMemory(Rows):
         points: ``(B, S + K * H, 3)`` [m] the survey's S hits, then a ring of the last K
             scans (H rays each); mask: ``(B, S + K * H)`` bool, the rays that hit.
         count: ``(B,)`` long, scans kept so far (the ring's next slot).
-        survey, scans: S and K.
+        survey, scans, rays: S, K and H.
         near, near_mask: ``(B, Q, 3)``, ``(B, Q)`` the points nearest to the arm when the
-            near set was taken; ref: ``(B, J, 3)`` [m] the joints then; slack: ``(B,)``
-            [m] how far a joint may move from ``ref`` before the set is taken again
-            (-inf: take it at the next test).
+            near set was taken; near_slot: ``(B, Q)`` long, their slots in ``points``;
+            ref: ``(B, J, 3)`` [m] the joints then; slack: ``(B,)`` [m] how far a joint
+            may move from ``ref`` before the set is taken again (-inf: take it at the
+            next test).
+        fresh: ``(B,)`` long, the slot where a scan remembered since the last test begins
+            (-1: none), to be merged into the near set at the next test.
     """
 
     points: torch.Tensor
@@ -61,10 +68,13 @@ class SeenMemory(Rows):
     count: torch.Tensor
     survey: int
     scans: int
+    rays: int
     near: torch.Tensor
     near_mask: torch.Tensor
+    near_slot: torch.Tensor
     ref: torch.Tensor
     slack: torch.Tensor
+    fresh: torch.Tensor
 
     @classmethod
     def empty(cls, batch: int, scans: int, rays: int, joints: int, *,
@@ -85,47 +95,108 @@ class SeenMemory(Rows):
         Q = min(quota, ring.shape[1])
         return cls(points=ring, mask=ring_mask,
                    count=torch.zeros(batch, dtype=torch.long, device=device),
-                   survey=S, scans=scans,
+                   survey=S, scans=scans, rays=rays,
                    near=torch.zeros(batch, Q, 3, dtype=dtype, device=device),
                    near_mask=torch.zeros(batch, Q, dtype=torch.bool, device=device),
+                   near_slot=torch.zeros(batch, Q, dtype=torch.long, device=device),
                    ref=torch.zeros(batch, joints, 3, dtype=dtype, device=device),
-                   slack=torch.full((batch,), -math.inf, dtype=dtype, device=device))
+                   slack=torch.full((batch,), -math.inf, dtype=dtype, device=device),
+                   fresh=torch.full((batch,), -1, dtype=torch.long, device=device))
 
     def remember(self, points: torch.Tensor, hit: torch.Tensor, index: torch.Tensor) -> None:
         """Keep the hits of a scan (``(B', H, 3)`` points, ``(B', H)`` hit) of the episodes
-        ``index`` in place of their oldest; their near set is taken again."""
+        ``index`` in place of their oldest; the next test merges them into the near set
+        (a second scan before that test: the set is taken again from all points)."""
         H = points.shape[1]
-        slot = self.survey + (self.count[index] % self.scans)[:, None] * H + torch.arange(
-            H, device=index.device)
+        if H != self.rays:
+            raise ValueError(f"SeenMemory.remember: a scan of {H} rays, the memory's hold "
+                             f"{self.rays}")
+        start = self.survey + (self.count[index] % self.scans) * H  # (B',)
+        slot = start[:, None] + torch.arange(H, device=index.device)
         rows = index[:, None].expand(-1, H)
-        self.points = self.points.index_put((rows, slot), points.to(self.points.dtype))
-        self.mask = self.mask.index_put((rows, slot), hit)
-        self.count = self.count.index_add(0, index, torch.ones_like(index))
-        self.slack = self.slack.index_fill(0, index, -math.inf)
+        # in place: the memory owns its arrays (a cut copies them), and at large B they
+        # are the largest of the loop's (B x 2,000 points): a copy per scan cost more than
+        # the scan
+        self.points.index_put_((rows, slot), points.to(self.points.dtype))
+        self.mask.index_put_((rows, slot), hit)
+        self.count.index_add_(0, index, torch.ones_like(index))
+        # the overwritten scan's points leave the near set
+        ns = self.near_slot[index]
+        gone = (ns >= start[:, None]) & (ns < start[:, None] + H)
+        self.near_mask.index_put_((index,), self.near_mask[index] & ~gone)
+        twice = self.fresh[index] >= 0
+        self.slack.index_put_((index,), torch.where(twice, -math.inf, self.slack[index]))
+        self.fresh.index_put_((index,), torch.where(twice, -1, start))
 
     def within(self, joints: torch.Tensor, clearance: float) -> torch.Tensor:
         """``(B,)`` bool: a link of the arm at ``joints`` ``(B, J, 3)`` comes within
         ``clearance`` [m] of a remembered point; exact (the near sets are renewed where
-        the arm moved farther than their slack)."""
+        the arm moved farther than their slack, and merged with new scans)."""
         move = torch.linalg.vector_norm(joints - self.ref, dim=-1).amax(-1)
         stale = ~(move <= self.slack)
-        if bool(stale.any()):
-            self._renew(torch.nonzero(stale).squeeze(1), joints, clearance)
+        fresh = self.fresh >= 0
+        redo = stale | fresh
+        if bool(redo.any()):
+            if bool(stale.any()):
+                self._renew(torch.nonzero(stale).squeeze(1), joints, clearance)
+            merge = fresh & ~stale
+            if bool(merge.any()):
+                self._merge(torch.nonzero(merge).squeeze(1), joints, clearance, move)
+            self.fresh = self.fresh.masked_fill(fresh, -1)
         d2 = point_link_d2(self.near, joints).masked_fill(~self.near_mask, math.inf)
         return d2.amin(-1) < clearance ** 2
 
-    def _renew(self, idx: torch.Tensor, joints: torch.Tensor, clearance: float) -> None:
-        """Take the near sets of the rows ``idx`` from all their points at ``joints``."""
-        jt, pts = joints[idx], self.points[idx]
-        d2 = point_link_d2(pts, jt).masked_fill(~self.mask[idx], math.inf)
+    def _take(self, idx: torch.Tensor, jt: torch.Tensor, pts: torch.Tensor,
+              slots: torch.Tensor, d2: torch.Tensor, clearance: float,
+              bound: torch.Tensor | None) -> None:
+        """Make the Q nearest of the candidates ``pts`` ``(B', C, 3)`` (their slots, their
+        squared distances ``d2``, inf where not a point) the near sets of the rows ``idx``
+        at ``jt``; ``bound``: ``(B',)`` [m] a lower bound on the distance of every point
+        not among the candidates (None: every point is one)."""
         Q = self.near.shape[1]
         k = min(Q + 1, d2.shape[1])
         vals, order = torch.topk(d2, k, dim=1, largest=False, sorted=True)
         pick = order[:, :Q]
-        self.near = self.near.index_put((idx,), torch.gather(
-            pts, 1, pick[..., None].expand(-1, -1, 3)))
-        self.near_mask = self.near_mask.index_put((idx,), torch.isfinite(vals[:, :Q]))
-        self.ref = self.ref.index_put((idx,), jt)
+        self.near.index_put_((idx,), torch.gather(pts, 1, pick[..., None].expand(-1, -1, 3)))
+        self.near_mask.index_put_((idx,), torch.isfinite(vals[:, :Q]))
+        self.near_slot.index_put_((idx,), torch.gather(slots, 1, pick))
+        self.ref.index_put_((idx,), jt)
         # the (Q+1)-th nearest may come this much nearer before it is within the clearance
         beyond = vals[:, Q].sqrt() if k > Q else torch.full_like(vals[:, 0], math.inf)
-        self.slack = self.slack.index_put((idx,), beyond - clearance)
+        if bound is not None:
+            beyond = torch.minimum(beyond, bound)
+        self.slack.index_put_((idx,), beyond - clearance)
+
+    def _renew(self, idx: torch.Tensor, joints: torch.Tensor, clearance: float) -> None:
+        """Take the near sets of the rows ``idx`` from all their points at ``joints``, on
+        cache-sized blocks of rows (the (rows, points, links) tables of a whole batch
+        are hundreds of MB at B = 4096: 3x faster in blocks)."""
+        P = self.points.shape[1]
+        row_bytes = P * joints.shape[1] * self.points.element_size()
+        cpu = self.points.device.type == "cpu"
+        for sl in row_blocks(idx.shape[0], row_bytes, None if cpu else 0):
+            rows = idx[sl]
+            jt, pts = joints[rows], self.points[rows]
+            d2 = point_link_d2(pts, jt).masked_fill(~self.mask[rows], math.inf)
+            slots = torch.arange(P, device=idx.device).expand(rows.shape[0], -1)
+            self._take(rows, jt, pts, slots, d2, clearance, None)
+
+    def _merge(self, idx: torch.Tensor, joints: torch.Tensor, clearance: float,
+               move: torch.Tensor) -> None:
+        """Merge the fresh scans of the rows ``idx`` (not stale) into their near sets.
+
+        A point outside the old set was at least ``slack + clearance`` from the arm at
+        ``ref``; no point of a link has moved farther than ``move`` since, so it is at
+        least ``slack + clearance - move`` from the arm now: the new slack is the lesser
+        of that and the (Q+1)-th nearest candidate's distance, less the clearance.
+        """
+        H = self.rays
+        jt = joints[idx]
+        slots = torch.cat([self.near_slot[idx], self.fresh[idx, None]
+                           + torch.arange(H, device=idx.device)], 1)
+        rows = idx[:, None].expand_as(slots)
+        pts = self.points[rows, slots]
+        ok = torch.cat([self.near_mask[idx], self.mask[rows[:, -H:], slots[:, -H:]]], 1)
+        d2 = point_link_d2(pts, jt).masked_fill(~ok, math.inf)
+        bound = self.slack[idx] + clearance - move[idx]
+        self._take(idx, jt, pts, slots, d2, clearance, bound)

@@ -34,38 +34,44 @@ def test_point_link_d2_matches_brute_force():
     assert np.allclose(point_link_d2(pts, joints).numpy(), ref, rtol=0, atol=1e-12)
 
 
-def test_within_equals_the_full_check_along_random_walks():
+@pytest.mark.parametrize(("quota", "every"), [(1, 25), (8, 5), (40, 3)])
+def test_within_equals_the_full_check_along_random_walks(quota, every):
     """The near-set test answers as testing every point would, step after step, through
-    new scans, row cuts, slow drifts (set kept) and jumps (set renewed)."""
-    rng = np.random.default_rng(1)
+    new scans (merged into the near set; two before one test; scans overwriting the
+    oldest, near points among them), row cuts, slow drifts (set kept) and jumps (set
+    renewed)."""
+    rng = np.random.default_rng(quota)
     B, K, H, J, c = 6, 3, 50, 4, 0.05
     mem = SeenMemory.empty(B, K, H, J, survey=torch.as_tensor(rng.normal(0, 1, (B, 30, 3))),
-                           survey_hit=torch.as_tensor(rng.random((B, 30)) < 0.8), quota=1)
-    pts_all, mask_all = mem.points.numpy().copy(), mem.mask.numpy().copy()
+                           survey_hit=torch.as_tensor(rng.random((B, 30)) < 0.8), quota=quota)
     joints = rng.normal(0, 0.6, (B, J, 3))
     rows = np.arange(B)
-    answers = []
+    answers, merged = [], []
+    merge = mem._merge
+    mem._merge = lambda idx, *a: (merged.append(len(idx)), merge(idx, *a))  # type: ignore
     for step in range(200):
-        if step % 25 == 0:  # a scan for half the rows
-            idx = rows[::2]
-            p = rng.normal(0, 1, (len(idx), H, 3))
-            h = rng.random((len(idx), H)) < 0.7
-            mem.remember(torch.as_tensor(p), torch.as_tensor(h),
-                         torch.as_tensor(np.searchsorted(rows, idx)))
-            pts_all, mask_all = mem.points.numpy().copy(), mem.mask.numpy().copy()
+        if step % every == 0:  # a scan for half the rows, for some of them two
+            for idx in (rows[step % 2::2], rows[:1] if step % (3 * every) == 0 else rows[:0]):
+                p = rng.normal(0, 1, (len(idx), H, 3))
+                p[:, : H // 2] = joints[np.searchsorted(rows, idx), 1:2] + rng.normal(
+                    0, 0.1, (len(idx), H // 2, 3))  # half of them near the arm
+                h = rng.random((len(idx), H)) < 0.7
+                mem.remember(torch.as_tensor(p), torch.as_tensor(h),
+                             torch.as_tensor(np.searchsorted(rows, idx)))
         if step == 120:  # two episodes end: their rows are cut
             keep = np.array([0, 2, 3, 5])
             mem.keep(torch.as_tensor(keep))
             rows, joints = rows[keep], joints[keep]
-            pts_all, mask_all = mem.points.numpy().copy(), mem.mask.numpy().copy()
+        pts_all, mask_all = mem.points.numpy().copy(), mem.mask.numpy().copy()
         jump = step % 40 == 39
-        joints = joints + rng.normal(0, 0.3 if jump else 0.02, joints.shape)
+        joints = joints + rng.normal(0, 0.3 if jump else 0.01, joints.shape)
         got = mem.within(torch.as_tensor(joints), c).numpy()
         d2 = np.where(mask_all, _brute_d2(pts_all, joints), np.inf)
         assert np.array_equal(got, d2.min(-1) < c ** 2), step
         answers.append(got)
     answers = np.concatenate(answers)
     assert answers.any() and not answers.all()  # both answers were tested
+    assert sum(merged) > 10  # the scans were merged, not only renewed
 
 
 def test_survey_all_round():
@@ -109,6 +115,26 @@ def test_a_point_outside_the_near_set_is_caught_when_the_arm_comes_to_it():
     assert float(mem.slack) == pytest.approx(0.25 - c)
     moved = arm + torch.tensor([0.0, -0.22, 0.0], dtype=torch.float64)
     assert bool(mem.within(moved, c))
+
+
+def test_a_merged_scan_keeps_the_old_points_bound():
+    """Q = 1: the near point 0.2 m on one side, the next 0.25 m on the other (slack
+    0.25 - c). The arm moves 0.1 m toward the second, then a scan of far points is
+    merged: the points outside the old set may now be 0.15 m away, so the new slack is
+    0.15 - c, not the far points' distance. A further 0.12 m (a contact) is caught."""
+    c = 0.05
+    near = torch.tensor([[[0.0, 0.2, 0.0], [0.0, -0.25, 0.0]]], dtype=torch.float64)
+    far = torch.tensor([[[0.0, 5.0, 0.0], [0.0, 6.0, 0.0]]], dtype=torch.float64)
+    hit = torch.ones(1, 2, dtype=torch.bool)
+    mem = SeenMemory.empty(1, 2, 2, 2, quota=1)
+    mem.remember(near, hit, torch.tensor([0]))
+    arm = torch.tensor([[[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]], dtype=torch.float64)
+    down = torch.tensor([0.0, -1.0, 0.0], dtype=torch.float64)
+    assert not bool(mem.within(arm, c))
+    mem.remember(far, hit, torch.tensor([0]))
+    assert not bool(mem.within(arm + 0.1 * down, c))
+    assert float(mem.slack) == pytest.approx(0.25 - c - 0.1)
+    assert bool(mem.within(arm + 0.22 * down, c))
 
 
 def test_the_safety_settings_are_the_defaults_and_come_off_together():
