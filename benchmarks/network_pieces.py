@@ -6,10 +6,11 @@ a large B, against eq. (7)'s closed form and against other ways of computing the
 planar3's sizes (m = 2, n = 3, 30-30 hidden), float64, one thread, each piece timed on
 its own (the best of 3 repetitions of many calls). The alternatives are checked against
 what hintik computes (the largest difference is printed beside them): the damped
-pseudoinverse and null-space projector by SVD (``damped_pinv_svd``, what the network
-uses) against a Cholesky solve of ``J J^T`` (away from singularities, ``lambda = 0``:
-``J# = J^T (J J^T)^-1``, ``P = I - J# J``), against the 2 x 2 inverse in closed form, and
-against ``damped_pinv`` (``solve_ex``, the closed-form controllers'); the kernel's solve
+pseudoinverse and null-space projector of ``damped_pinv_svd`` (what the network uses:
+for m = 2 away from singularities the 2 x 2 inverse of ``J J^T`` in closed form, by SVD
+elsewhere) against the SVD for every row (what it was before), a Cholesky solve of
+``J J^T`` (``lambda = 0``: ``J# = J^T (J J^T)^-1``, ``P = I - J# J``) and ``damped_pinv``
+(``solve_ex``, the closed-form controllers'); the kernel's solve
 by ``solve_ex`` (LU) against a Cholesky factorisation of the symmetric positive definite
 ``K + mu I``.
 """
@@ -26,7 +27,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from hintik.linalg import damped_pinv, damped_pinv_svd  # noqa: E402
+from hintik.linalg import _by_svd, damped_pinv, damped_pinv_svd  # noqa: E402
 from hintik.machine import cpu_name  # noqa: E402
 from hintik.network import HintNetwork, NetworkConfig  # noqa: E402
 
@@ -47,15 +48,6 @@ def pinv_cholesky(J: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """``J# = J^T (J J^T)^-1`` and ``P = I - J# J`` by Cholesky (lambda = 0)."""
     L, _ = torch.linalg.cholesky_ex(torch.bmm(J, J.mT))
     Jp = torch.cholesky_solve(J, L).mT
-    return Jp, torch.eye(J.shape[-1], dtype=J.dtype) - torch.bmm(Jp, J)
-
-
-def pinv_2x2(J: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """The same with ``(J J^T)^-1`` of a 2 x 2 in closed form (planar arms, m = 2)."""
-    A = torch.bmm(J, J.mT)
-    a, b, d = A[:, 0, 0], A[:, 0, 1], A[:, 1, 1]
-    inv = torch.stack([d, -b, -b, a], 1).view(-1, 2, 2) / (a * d - b * b)[:, None, None]
-    Jp = torch.bmm(J.mT, inv)
     return Jp, torch.eye(J.shape[-1], dtype=J.dtype) - torch.bmm(Jp, J)
 
 
@@ -105,15 +97,16 @@ def rows_for(B: int, reps: int) -> list[tuple[str, float, str]]:
         ("eq. (7)'s step: damped_pinv (solve_ex) + products (hint-pinv's arithmetic)",
          best_us(lambda: torch.bmm(damped_pinv(J), (dp - torch.bmm(J, dth[:, :, None])[:, :, 0]
                                                     )[:, :, None]), reps), ""),
-        ("damped pinv + projector by SVD (damped_pinv_svd: the network's)",
+        ("damped pinv + projector (damped_pinv_svd, the network's: 2 x 2 closed form here)",
          best_us(lambda: damped_pinv_svd(J, cfg.damping, cfg.singular_threshold), reps), "-"),
+        ("  the same by SVD for every row (before)",
+         best_us(lambda: _by_svd(J, cfg.damping, cfg.singular_threshold), reps),
+         diff(_by_svd(J, cfg.damping, cfg.singular_threshold))),
         ("  the same by Cholesky of J J^T (lambda = 0)", best_us(lambda: pinv_cholesky(J), reps),
          diff(pinv_cholesky(J))),
-        ("  the same with the 2 x 2 inverse in closed form", best_us(lambda: pinv_2x2(J), reps),
-         diff(pinv_2x2(J))),
         ("  damped_pinv (solve_ex), no projector", best_us(lambda: damped_pinv(J), reps),
          f"{float((eq7 - Jp).abs().max()):.0e}"),
-        ("the problem (_problem: SVD pinv, P, eq. 7's target, the stacked A, b)",
+        ("the problem (_problem: pinv, P, eq. 7's target, the stacked A, b)",
          best_us(lambda: net._problem(dp, dth, J), reps), ""),
         ("forward pass (layers, eqs. 22-24)", best_us(lambda: net.layers(prob.X), reps), ""),
         ("stopping test (residuals, norms, comparisons, one sync)", best_us(test, reps), ""),

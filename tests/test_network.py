@@ -290,6 +290,33 @@ def test_damped_pinv_svd_matches_pinv_when_regular_and_projects():
     torch.testing.assert_close(Ps @ Jps, torch.zeros_like(Jps), atol=1e-12, rtol=0)
 
 
+@pytest.mark.parametrize(("m", "n"), [(2, 3), (2, 5), (3, 7)])
+def test_damped_pinv_svd_against_numpy_on_either_side_of_the_threshold(m, n):
+    """Random Jacobians whose smallest singular value lies on either side of the
+    threshold (and at 0): the closed form (m = 2, s_min >= eps) and the SVD (the other
+    rows) in one batch, against numpy's SVD of the same formula, row by row:
+    ``J# = J^T (J J^T + lambda^2 I)^-1``, ``P = I - V V^T``."""
+    import numpy as np
+    eps, lam = 0.1, 0.05
+    rng = np.random.default_rng(m * 10 + n)
+    B = 400
+    U = np.linalg.qr(rng.normal(size=(B, m, m)))[0]
+    V = np.linalg.qr(rng.normal(size=(B, n, n)))[0][:, :, :m]
+    s = np.sort(rng.uniform(0.3, 2.0, (B, m)), 1)[:, ::-1].copy()
+    s[:, -1] = rng.choice([0.0, 0.02, 0.0999, 0.1001, 0.15, 1.0], B) * rng.uniform(0.9, 1.1, B)
+    J = U @ (s[:, :, None] * V.transpose(0, 2, 1))
+    Jp, P = damped_pinv_svd(torch.as_tensor(J), lam, eps)
+    ratio = np.minimum(s[:, -1] / eps, 1.0)
+    lam2 = lam**2 * (1 - ratio**2)
+    want = J.transpose(0, 2, 1) @ np.linalg.inv(J @ J.transpose(0, 2, 1)
+                                                + lam2[:, None, None] * np.eye(m))
+    assert np.allclose(Jp.numpy(), want, rtol=0, atol=1e-12)
+    full = s[:, -1] > 1e-9  # where the null space is defined
+    Pn = np.eye(n) - V @ V.transpose(0, 2, 1)
+    assert np.allclose(P.numpy()[full], Pn[full], rtol=0, atol=1e-12)
+    assert (s[:, -1] >= eps).any() and (s[:, -1] < eps).any()
+
+
 def test_hint_near_singularity_finite_and_damped():
     theta = torch.tensor([[0.4, 1e-3, -1e-3]], dtype=DT)  # nearly stretched arm
     dp = torch.tensor([[0.05, 0.0]], dtype=DT)  # partly along the lost direction
