@@ -143,8 +143,19 @@ class SeenMemory(Rows):
             if bool(merge.any()):
                 self._merge(torch.nonzero(merge).squeeze(1), joints, clearance, move)
             self.fresh = self.fresh.masked_fill(fresh, -1)
-        d2 = point_link_d2(self.near, joints).masked_fill(~self.near_mask, math.inf)
-        return d2.amin(-1) < clearance ** 2
+        blocks = self._blocks(joints.shape[0], self.near.shape[1], joints)
+        if len(blocks) == 1:
+            d2 = point_link_d2(self.near, joints).masked_fill(~self.near_mask, math.inf)
+            return d2.amin(-1) < clearance ** 2
+        return torch.cat([
+            point_link_d2(self.near[sl], joints[sl]).masked_fill(~self.near_mask[sl], math.inf)
+            .amin(-1) < clearance ** 2 for sl in blocks])
+
+    def _blocks(self, rows: int, points: int, joints: torch.Tensor) -> list[slice]:
+        """Cache-sized blocks of ``rows`` rows of (points, links) tables (one on a GPU)."""
+        row_bytes = points * (joints.shape[1] - 1) * self.points.element_size()
+        cpu = self.points.device.type == "cpu"
+        return row_blocks(rows, row_bytes, None if cpu else 0)
 
     def _take(self, idx: torch.Tensor, jt: torch.Tensor, pts: torch.Tensor,
               slots: torch.Tensor, d2: torch.Tensor, clearance: float,
@@ -172,9 +183,7 @@ class SeenMemory(Rows):
         cache-sized blocks of rows (the (rows, points, links) tables of a whole batch
         are hundreds of MB at B = 4096: 3x faster in blocks)."""
         P = self.points.shape[1]
-        row_bytes = P * joints.shape[1] * self.points.element_size()
-        cpu = self.points.device.type == "cpu"
-        for sl in row_blocks(idx.shape[0], row_bytes, None if cpu else 0):
+        for sl in self._blocks(idx.shape[0], P, joints):
             rows = idx[sl]
             jt, pts = joints[rows], self.points[rows]
             d2 = point_link_d2(pts, jt).masked_fill(~self.mask[rows], math.inf)

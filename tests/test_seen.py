@@ -117,6 +117,28 @@ def test_a_point_outside_the_near_set_is_caught_when_the_arm_comes_to_it():
     assert bool(mem.within(moved, c))
 
 
+def test_within_on_row_blocks_equals_brute_force(monkeypatch):
+    """With blocks of 64 rows (a tiny cache size), the renewals and the near test run on
+    four blocks of 200 rows and answer as brute force does."""
+    import hintik._chunks
+    monkeypatch.setattr(hintik._chunks, "BLOCK_BYTES", 1)
+    rng = np.random.default_rng(5)
+    B, K, H, J, c = 200, 2, 40, 4, 0.3
+    mem = SeenMemory.empty(B, K, H, J, quota=4)
+    mem.remember(torch.as_tensor(rng.normal(0, 1, (B, H, 3))),
+                 torch.as_tensor(rng.random((B, H)) < 0.8), torch.arange(B))
+    joints = rng.normal(0, 0.6, (B, J, 3))
+    answers = []
+    for _ in range(6):
+        joints = joints + rng.normal(0, 0.2, joints.shape)
+        got = mem.within(torch.as_tensor(joints), c).numpy()
+        d2 = np.where(mem.mask.numpy(), _brute_d2(mem.points.numpy(), joints), np.inf)
+        assert np.array_equal(got, d2.min(-1) < c ** 2)
+        answers.append(got)
+    answers = np.concatenate(answers)
+    assert answers.any() and not answers.all()
+
+
 def test_a_merged_scan_keeps_the_old_points_bound():
     """Q = 1: the near point 0.2 m on one side, the next 0.25 m on the other (slack
     0.25 - c). The arm moves 0.1 m toward the second, then a scan of far points is
