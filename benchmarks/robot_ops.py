@@ -1,7 +1,7 @@
-"""Where the robot side's B = 1 step goes: aten ops, host syncs and time per stage.
+"""Where a control step goes: aten ops, host syncs and time per stage, and the floor.
 
     OMP_NUM_THREADS=1 python benchmarks/robot_ops.py [--robot planar3]
-        [--space planar3-bend45L] [--steps 300]
+        [--space planar3-bend45L] [--steps 300] [--batch 1] [--threads 1]
 
 At B = 1 a control step costs (number of dispatched ops) x (cost of one op) plus the
 host syncs (``bool(t)``, ``int(t)``, ``t.item()``), each a wait on the tensor. This
@@ -11,7 +11,15 @@ parts (:class:`hintik.network.HintNetwork` ``_problem``, ``_iterate``, ``_result
 once under a ``TorchDispatchMode`` that counts the aten ops and the syncs
 (``aten._local_scalar_dense``, ``aten.is_nonzero``) each makes. Times are inclusive
 (a stage's row contains the network's rows it calls); op counts are exclusive (an op is
-booked on the innermost stage running). ``sim`` is the simulator's side.
+booked on the innermost stage running). ``sim`` is the simulator's side, with its parts:
+``sim.scan`` (ray casting for the scans the robot asks for) and ``sim.evaluate`` (the
+deferred certified check); ``kinematics`` is pytorch-kinematics' FK + Jacobian
+(``Arm.kinematics``, inside ``propose_stage``).
+
+The floor at B = 1: the robot side's ops per step times the cost of one small op here
+(the median of a (1, 3) ``add``, measured in the same run), plus its syncs. At a large B
+(``--batch``) the op counts are nearly the same and the times say where the memory
+traffic is.
 """
 
 from __future__ import annotations
@@ -30,11 +38,13 @@ from torch.utils._python_dispatch import TorchDispatchMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
+import hintik.loop as loop  # noqa: E402
 import hintik.network as network  # noqa: E402
 import hintik.online as online  # noqa: E402
 from hintik.arm import Arm  # noqa: E402
 from hintik.cli.common import suggested_theta0, theta0  # noqa: E402
 from hintik.loop import RunConfig, simulate  # noqa: E402
+from hintik.machine import cpu_name  # noqa: E402
 from hintik.space import Space  # noqa: E402
 
 STAGES = ("plan_stage", "advance_stage", "hint_stage", "control_stage", "propose_stage",
@@ -95,36 +105,63 @@ def main() -> int:
     ap.add_argument("--robot", default="planar3")
     ap.add_argument("--space", default="planar3-bend45L")
     ap.add_argument("--steps", type=int, default=300)
+    ap.add_argument("--batch", type=int, default=1, help="episodes B (in lockstep)")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads")
     a = ap.parse_args()
-    torch.set_num_threads(1)
+    torch.set_num_threads(a.threads)
     book = Book()
     for s in STAGES:
         instrument(book, online, s, s)
     for s in NET_PARTS:
         instrument(book, network.HintNetwork, s, "net." + s)
     instrument(book, online.OnlineIK, "step", "robot")
+    instrument(book, Arm, "kinematics", "kinematics")
+    instrument(book, loop.WorldState, "scan", "sim.scan")
+    instrument(book, loop, "evaluate_stage", "sim.evaluate")
     arm, space = Arm(a.robot), Space.load(a.space)
     th = np.radians(theta0(suggested_theta0(arm, space), arm.dof))
     cfg = RunConfig(max_steps=a.steps)
-    simulate(arm, space, th, cfg)  # warm-up
+    simulate(arm, space, th, cfg, batch=a.batch)  # warm-up
     book.clear()
-    r = simulate(arm, space, th, cfg)
-    steps = int(r.length[0])
+    t0 = time.perf_counter()
+    r = simulate(arm, space, th, cfg, batch=a.batch)
+    wall = time.perf_counter() - t0
+    steps = int(r.theta.shape[1] - 1)
     seconds = dict(book.seconds)
     book.clear()
     with Count(book):
-        simulate(arm, space, th, cfg)
-    print(f"{a.robot} in {a.space}, {steps} steps, robot side median "
-          f"{1e3 * np.median(r.robot_step_s[1:]):.3f} ms")
-    print(f"{'stage':16s} {'mean ms':>8s} {'ops/step':>9s} {'syncs/step':>10s}")
-    robot_ops = 0.0
-    for k in ("robot", *STAGES, *("net." + p for p in NET_PARTS), "sim"):
-        ops = book.ops[k] / steps
-        robot_ops += ops if k != "sim" else 0.0
-        print(f"{k:16s} {1e3 * seconds.get(k, 0.0) / steps:8.3f} {ops:9.1f} "
-              f"{book.syncs[k] / steps:10.2f}")
-    print(f"robot side: {robot_ops:.1f} ops per step")
+        simulate(arm, space, th, cfg, batch=a.batch)
+    x = torch.zeros(1, 3, dtype=torch.float64)
+    per_op = min(_per_call(lambda: x + x) for _ in range(5))
+    print(f"{a.robot} in {a.space}, B = {a.batch}, {steps} steps, {cpu_name()}, "
+          f"{torch.get_num_threads()} thread(s): robot side median "
+          f"{1e3 * np.median(r.robot_step_s[1:]):.3f} ms, the whole step "
+          f"{1e3 * wall / steps:.3f} ms (mean)")
+    print(f"{'stage':16s} {'mean ms':>8s} {'share':>6s} {'ops/step':>9s} {'syncs/step':>10s}")
+    robot_ops = robot_syncs = 0.0
+    for k in ("robot", *STAGES, "kinematics", *("net." + p for p in NET_PARTS), "sim",
+              "sim.scan", "sim.evaluate"):
+        ops, ms = book.ops[k] / steps, 1e3 * seconds.get(k, 0.0) / steps
+        if k in ("robot", *STAGES, "kinematics", *("net." + p for p in NET_PARTS)):
+            robot_ops += ops
+            robot_syncs += book.syncs[k] / steps
+        share = f"{100 * ms / (1e3 * wall / steps):5.0f}%" if k != "sim" else "     -"
+        print(f"{k:16s} {ms:8.3f} {share} {ops:9.1f} {book.syncs[k] / steps:10.2f}")
+    line = f"robot side: {robot_ops:.1f} ops and {robot_syncs:.1f} syncs per step"
+    if a.batch == 1:
+        line += (f"; one small op costs {1e6 * per_op:.2f} us here, so the floor of this "
+                 f"design (its ops, nothing else) is about {1e3 * robot_ops * per_op:.2f} ms "
+                 "a step")
+    print(line + " (shares: of the whole step; 'sim' books the ops outside every stage)")
     return 0
+
+
+def _per_call(f: Any, n: int = 2000) -> float:
+    """[s] the mean time of one call of ``f`` over ``n`` calls."""
+    t0 = time.perf_counter()
+    for _ in range(n):
+        f()
+    return (time.perf_counter() - t0) / n
 
 
 if __name__ == "__main__":

@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--theta0", default=None, help="degrees; default: the robot's start pose")
     ap.add_argument("--batches", default="1,64,1024,4096")
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
-    ap.add_argument("--steps", type=int, default=60, help="control steps per run at most")
+    ap.add_argument("--steps", type=int, default=300, help="control steps per run at most")
     ap.add_argument("--budget-s", type=float, default=45.0, help="target seconds per run")
     ap.add_argument("--skip-s", type=float, default=240.0, help="skip a run estimated above")
     ap.add_argument("--repeat", type=int, default=3, help="runs of a short configuration")
@@ -126,6 +126,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dtype", default="float64")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     ap.add_argument("--out", default=str(ROOT / "docs" / "speed.md"))
+    ap.add_argument("--no-floor", action="store_true",
+                    help="leave out the stage tables (benchmarks/robot_ops.py at B = 1 and "
+                    "at the largest B)")
     args = ap.parse_args(argv)
     if args.theta0 is None:
         if args.robot not in START_POSES:
@@ -194,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
                 flush=True,
             )
     pin_ms = pinocchio_ms(args.robot)
+    floors = [] if args.no_floor or args.device != "cpu" else [
+        (b, stage_table(args, b)) for b in sorted({batches[0], batches[-1]})]
     total = time.perf_counter() - t_all
     load1 = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
 
@@ -219,14 +224,16 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"Scenario: {args.robot} in {args.space} from [{args.theta0}] deg, one space shared by "
         f"the batch; at most {args.steps} control steps from the start (the hint controllers "
-        "spend them in the entrance reconfiguration, the others tracking). `hint-nn-paper` "
+        "spend the first of them in the entrance reconfiguration, then track, scanning and "
+        "planning a segment as they go; the others track from the start). `hint-nn-paper` "
         "runs as written (fuzzy-paper hints, bisector planner, no guard), as in the suite. "
         "Every (controller, B) ran in its own process; short ones "
         f"{args.repeat} times, the fastest kept.",
         "",
         "ms/step: median wall time of one batched control step (p90 beside it); "
         "episode-steps/s: running episodes' steps in the timed steps / their wall time (the "
-        "B episodes share tube and start and run in lockstep: B x timed steps); "
+        "B episodes share tube and start; the networks' initial weights differ from episode to "
+        "episode, so they reach their segments' ends at different steps); "
         "iters/step: median online iterations per step; memory: "
         "peak resident set of the process (CPU) or peak allocated device memory (CUDA) "
         "[MiB], and its growth during the run; x Jacobian: the step's time over one "
@@ -263,10 +270,47 @@ def main(argv: list[str] | None = None) -> int:
             )
     if notes:
         lines += ["", "Capped or skipped:", ""] + [f"* {n}" for n in notes]
+    lines += targets(results, batches)
+    for b, table in floors:
+        lines += ["", f"### Where the step goes, B = {b} (`benchmarks/robot_ops.py --batch {b}"
+                  f" --steps {args.steps}`, `hint-nn`)", "", "```", table.strip(), "```"]
     text = "\n".join(lines) + "\n"
     Path(args.out).write_text(text)
     print(text)
     return 0
+
+
+def stage_table(args: argparse.Namespace, batch: int) -> str:
+    """``benchmarks/robot_ops.py``'s table for the default controller at ``batch``."""
+    threads = args.threads if args.threads is not None else (1 if batch == 1 else 2)
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "robot_ops.py"), "--robot", args.robot,
+           "--space", args.space, "--steps", str(args.steps), "--batch", str(batch),
+           "--threads", str(threads)]
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    return p.stdout if p.returncode == 0 else f"failed: {p.stderr.strip().splitlines()[-1:]}"
+
+
+#: issue 16's targets for the default controller (planar3, this 2-core CPU machine)
+TARGETS = (("robot side, B = 1: median ms per step", 1, "robot_step_ms_median", 0.5, "<="),
+           ("simulated step, B = 1: median ms per step", 1, "step_ms_median", 1.0, "<="),
+           ("B = 4096: episode-steps/s", 4096, "episode_steps_per_s", 100_000, ">="))
+
+
+def targets(results: dict[tuple[str, int], Any], batches: list[int]) -> list[str]:
+    """The targets of the default controller, measured beside them (rows not run: left out)."""
+    out = ["", "### The targets (`hint-nn`)", "", "| target | wanted | measured | met |",
+           "|---|---:|---:|---|"]
+    for name, B, key, want, how in TARGETS:
+        r = results.get(("hint-nn", B))
+        if B not in batches or not isinstance(r, dict):
+            continue
+        got = float(r[key])
+        ok = got <= want if how == "<=" else got >= want
+        out.append(f"| {name} | {how} {want:,g} | {_f(got, 2 if want < 10 else 0)} "
+                   f"| {'yes' if ok else 'no'} |")
+    return out if len(out) > 5 else []
 
 
 if __name__ == "__main__":

@@ -77,7 +77,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help=option_help("the path planner", PLANNERS, "centered"))
     p.add_argument("--no-guard", action="store_true", help="run without the loop's guard")
     p.add_argument("--batch", type=int, default=1, help="episodes B in the batch")
-    p.add_argument("--steps", type=int, default=100, help="control steps at most")
+    p.add_argument("--steps", type=int, default=300,
+                   help="control steps at most (300: the entrance and the tracking after it)")
     p.add_argument("--seed", type=int, default=0, help="seed of the network's initial weights")
     p.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     p.add_argument("--dtype", default="float64", help="float64 (default) or float32")
