@@ -49,12 +49,13 @@ def damped_pinv_svd(J: Tensor, damping: float, singular_threshold: float) -> tup
 
     Where the damping is off (``s_min >= singular_threshold``) and ``m = 2`` (planar
     arms), ``J# = J^T (J J^T)^-1`` with the 2 x 2 inverse in closed form and
-    ``P = I - J# J`` (a handful of elementwise calls instead of an SVD: 8 times cheaper
-    at B = 4096, ``docs/network_pieces.md``); the rows near a singularity, and every row
-    when ``m != 2``, are computed by SVD ``J = S_U diag(s) Vh``:
+    ``P = I - J# J`` (a handful of elementwise calls instead of an SVD: 5 times cheaper
+    at B = 4096, ``docs/network_pieces.md``); the rows near a singularity or conditioned
+    worse than ``eps_dtype^(-1/4)``, and every row when ``m != 2``, are computed by SVD
+    ``J = S_U diag(s) Vh``:
     ``J# = Vh^T diag(s / (s^2 + lambda^2)) S_U^T``, ``P = I - Vh^T Vh``. The two agree to
     rounding where both apply (tested); the closed form's ``P`` is off by
-    ``O(eps (s_max / s_min)^2)`` at most, which ``s_min >= singular_threshold`` keeps small.
+    ``O(eps (s_max / s_min)^2)``, at most ``sqrt(eps)`` by that choice.
 
     Args:
         J: (B, m, n) Jacobian, m <= n [m/rad].
@@ -69,8 +70,13 @@ def damped_pinv_svd(J: Tensor, damping: float, singular_threshold: float) -> tup
     """
     if J.shape[-2] != 2 or J.shape[0] == 0:
         return _by_svd(J, damping, singular_threshold)
-    J_pinv, P, s2_min = _regular_2(J)
-    low = ~(s2_min >= singular_threshold**2)  # a NaN row too
+    J_pinv, P, s2_min, s2_max = _regular_2(J)
+    # the closed form's P is off by about eps (s_max / s_min)^2: the rows conditioned
+    # worse than eps^(-1/4) take the SVD too (never at the defaults in float64: there
+    # s_min >= 0.1 m/rad), and so do those where the threshold underflows (s_min = 0)
+    cond = torch.finfo(J.dtype).eps ** -0.5
+    regular = (s2_min >= singular_threshold**2) & (s2_min > 0) & (s2_max <= cond * s2_min)
+    low = ~regular  # a NaN row too
     if bool(low.any()):
         idx = low.nonzero()[:, 0]
         Jp_low, P_low = _by_svd(J[idx], damping, singular_threshold)
@@ -79,8 +85,9 @@ def damped_pinv_svd(J: Tensor, damping: float, singular_threshold: float) -> tup
     return J_pinv, P
 
 
-def _regular_2(J: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-    """Undamped ``J^+ = J^T (J J^T)^-1``, ``P = I - J^+ J`` and ``s_min^2`` of (B, 2, n).
+def _regular_2(J: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """Undamped ``J^+ = J^T (J J^T)^-1``, ``P = I - J^+ J``, ``s_min^2`` and ``s_max^2``
+    of (B, 2, n).
 
     ``(J J^T)^-1 = (tr I - J J^T) / det`` (Cayley-Hamilton, 2 x 2). ``det`` is the sum of
     the squared 2 x 2 minors of J (Cauchy-Binet), which keeps its relative precision near
@@ -95,10 +102,11 @@ def _regular_2(J: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     tr = A.diagonal(dim1=1, dim2=2).sum(1)
     # (a - c)/2 and b: the off-diagonal part of A - tr/2 I has norm sqrt(2) |(a-c)/2, b|
     half = torch.linalg.matrix_norm(A - (0.5 * tr)[:, None, None] * eye2) * 0.5**0.5
-    s2_min = det / (0.5 * tr + half)
+    s2_max = 0.5 * tr + half
+    s2_min = det / s2_max
     J_pinv = torch.bmm(J.mT, (tr[:, None, None] * eye2 - A) / det[:, None, None])
     P = torch.eye(J.shape[-1], dtype=J.dtype, device=J.device) - torch.bmm(J_pinv, J)
-    return J_pinv, P, s2_min
+    return J_pinv, P, s2_min, s2_max
 
 
 def _by_svd(J: Tensor, damping: float, singular_threshold: float) -> tuple[Tensor, Tensor]:

@@ -13,7 +13,9 @@ the clearance, and testing the Q near points alone gives the same answer as test
 A row whose arm moved farther takes a new near set from all its points. A row that took
 a new scan merges it into its set: the Q nearest of its near set and the scan's points,
 with the slack bounded by what the points outside the old set may have come nearer since
-(the old slack less the farthest joint move), so the full set is not read again. A pose
+(the old slack less the farthest joint move), so the full set is not read again. The
+slack keeps a margin for the rounding of the squared distances (a few eps ``|p|^2``), so
+the answer is that of testing every point with the same arithmetic. A pose
 moves little between steps, so most steps test Q points, not thousands
 (``benchmarks/safety.py`` rows: docs/safety.md).
 """
@@ -61,6 +63,8 @@ class SeenMemory(Rows):
             next test).
         fresh: ``(B,)`` long, the slot where a scan remembered since the last test begins
             (-1: none), to be merged into the near set at the next test.
+        scale: ``(B,)`` [m^2] the largest ``|p|^2`` of the hits held (never lowered), for
+            the rounding margin of the slack.
     """
 
     points: torch.Tensor
@@ -75,6 +79,7 @@ class SeenMemory(Rows):
     ref: torch.Tensor
     slack: torch.Tensor
     fresh: torch.Tensor
+    scale: torch.Tensor
 
     @classmethod
     def empty(cls, batch: int, scans: int, rays: int, joints: int, *,
@@ -92,6 +97,8 @@ class SeenMemory(Rows):
             S = survey.shape[1]
             ring = torch.cat([survey.to(dtype), ring], 1)
             ring_mask = torch.cat([survey_hit, ring_mask], 1)
+        if quota < 1:
+            raise ValueError(f"SeenMemory.empty: quota must be >= 1, got {quota}")
         Q = min(quota, ring.shape[1])
         return cls(points=ring, mask=ring_mask,
                    count=torch.zeros(batch, dtype=torch.long, device=device),
@@ -101,7 +108,8 @@ class SeenMemory(Rows):
                    near_slot=torch.zeros(batch, Q, dtype=torch.long, device=device),
                    ref=torch.zeros(batch, joints, 3, dtype=dtype, device=device),
                    slack=torch.full((batch,), -math.inf, dtype=dtype, device=device),
-                   fresh=torch.full((batch,), -1, dtype=torch.long, device=device))
+                   fresh=torch.full((batch,), -1, dtype=torch.long, device=device),
+                   scale=_hit_scale(ring, ring_mask))
 
     def remember(self, points: torch.Tensor, hit: torch.Tensor, index: torch.Tensor) -> None:
         """Keep the hits of a scan (``(B', H, 3)`` points, ``(B', H)`` hit) of the episodes
@@ -120,6 +128,8 @@ class SeenMemory(Rows):
         self.points.index_put_((rows, slot), points.to(self.points.dtype))
         self.mask.index_put_((rows, slot), hit)
         self.count.index_add_(0, index, torch.ones_like(index))
+        self.scale.index_put_((index,), torch.maximum(
+            self.scale[index], _hit_scale(points.to(self.points.dtype), hit)))
         # the overwritten scan's points leave the near set
         ns = self.near_slot[index]
         gone = (ns >= start[:, None]) & (ns < start[:, None] + H)
@@ -172,11 +182,17 @@ class SeenMemory(Rows):
         self.near_mask.index_put_((idx,), torch.isfinite(vals[:, :Q]))
         self.near_slot.index_put_((idx,), torch.gather(slots, 1, pick))
         self.ref.index_put_((idx,), jt)
-        # the (Q+1)-th nearest may come this much nearer before it is within the clearance
+        # the (Q+1)-th nearest may come this much nearer before it is within the clearance,
+        # less a rounding margin: the squared distances are sums of terms up to
+        # r^2 = max(|p|^2, |joint|^2), so their error is a few eps r^2, which at the
+        # clearance is eps r^2 / (2 clearance) in distance (a joint at inf or NaN: the
+        # slack is -inf or NaN, and the row is renewed at the next test)
         beyond = vals[:, Q].sqrt() if k > Q else torch.full_like(vals[:, 0], math.inf)
         if bound is not None:
             beyond = torch.minimum(beyond, bound)
-        self.slack.index_put_((idx,), beyond - clearance)
+        r2 = torch.maximum(self.scale[idx], (jt * jt).sum(-1).amax(-1))
+        margin = (32 * torch.finfo(jt.dtype).eps / clearance) * r2
+        self.slack.index_put_((idx,), beyond - clearance - margin)
 
     def _renew(self, idx: torch.Tensor, joints: torch.Tensor, clearance: float) -> None:
         """Take the near sets of the rows ``idx`` from all their points at ``joints``, on
@@ -209,3 +225,10 @@ class SeenMemory(Rows):
         d2 = point_link_d2(pts, jt).masked_fill(~ok, math.inf)
         bound = self.slack[idx] + clearance - move[idx]
         self._take(idx, jt, pts, slots, d2, clearance, bound)
+
+
+def _hit_scale(points: torch.Tensor, hit: torch.Tensor) -> torch.Tensor:
+    """``(B,)`` the largest ``|p|^2`` of the hits ``points`` ``(B, P, 3)`` (0 if none)."""
+    if points.shape[1] == 0:
+        return points.new_zeros(points.shape[0])
+    return torch.where(hit, (points * points).sum(-1), 0.0).amax(-1)

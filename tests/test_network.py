@@ -317,6 +317,32 @@ def test_damped_pinv_svd_against_numpy_on_either_side_of_the_threshold(m, n):
     assert (s[:, -1] >= eps).any() and (s[:, -1] < eps).any()
 
 
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_damped_pinv_svd_closed_form_only_where_it_is_precise(dtype):
+    """The closed form's P is off by about eps (s_max/s_min)^2, so rows conditioned worse
+    than eps^(-1/4) take the SVD: over s_max/s_min up to 1e5 (above a tiny threshold),
+    no row's P is farther from numpy's float64 projector than the SVD's own (all rows by
+    SVD) or 10 sqrt(eps); and a threshold whose square underflows does not send a rank-1
+    row to the closed form (a division by det = 0)."""
+    import numpy as np
+
+    from hintik.linalg import _by_svd
+    rng = np.random.default_rng(4)
+    B, n = 300, 3
+    U = np.linalg.qr(rng.normal(size=(B, 2, 2)))[0]
+    V = np.linalg.qr(rng.normal(size=(B, n, n)))[0][:, :, :2]
+    s = np.stack([np.ones(B), 10.0 ** -rng.uniform(0, 5, B)], 1)
+    J = U @ (s[:, :, None] * V.transpose(0, 2, 1))
+    Jt = torch.as_tensor(J, dtype=dtype)
+    Pn = np.eye(n) - V @ V.transpose(0, 2, 1)
+    err = np.abs(damped_pinv_svd(Jt, 0.05, 1e-12)[1].double().numpy() - Pn).max((1, 2))
+    err_svd = np.abs(_by_svd(Jt, 0.05, 1e-12)[1].double().numpy() - Pn).max((1, 2))
+    assert (err <= np.maximum(err_svd, 10 * torch.finfo(dtype).eps ** 0.5)).all()
+    Js = torch.tensor([[[1.0, 2.0, 1.0], [2.0, 4.0, 2.0]]], dtype=torch.float64)  # rank 1
+    Jp, P1 = damped_pinv_svd(Js, 0.05, 1e-200)
+    assert torch.isfinite(Jp).all() and torch.isfinite(P1).all()
+
+
 def test_hint_near_singularity_finite_and_damped():
     theta = torch.tensor([[0.4, 1e-3, -1e-3]], dtype=DT)  # nearly stretched arm
     dp = torch.tensor([[0.05, 0.0]], dtype=DT)  # partly along the lost direction

@@ -139,6 +139,45 @@ def test_within_on_row_blocks_equals_brute_force(monkeypatch):
     assert answers.any() and not answers.all()
 
 
+@pytest.mark.parametrize("far", [math.inf, 1e200])
+def test_a_pose_at_infinity_leaves_the_memory_seeing(far):
+    """A candidate with a joint at inf (or so far that the squared distances overflow)
+    gives NaN distances; the near set taken there must not be trusted at the next test:
+    back at the arm, the point 1 cm off is seen (it was missed before: the slack was inf)."""
+    c = 0.05
+    mem = SeenMemory.empty(1, 1, 4, 2, quota=1)
+    pts = torch.tensor([[[0.0, 0.01, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]],
+                       dtype=torch.float64)
+    mem.remember(pts, torch.tensor([[True, True, False, False]]), torch.tensor([0]))
+    arm = torch.tensor([[[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]], dtype=torch.float64)
+    assert bool(mem.within(arm, c))
+    bad = arm.clone()
+    bad[0, 1, 0] = far
+    mem.within(bad, c)
+    assert bool(mem.within(arm, c))
+
+
+@pytest.mark.parametrize(("dtype", "off"), [(torch.float64, 0.0), (torch.float64, 1.5),
+                                           (torch.float32, 1.5)])
+def test_the_slack_keeps_a_rounding_margin(dtype, off):
+    """Q = 1: the near point 0.2 m above the arm, the next d below; the arm moves by
+    exactly its slack toward it. Without a margin for the rounding of the squared
+    distances, about half of such moves end with the point computed just within the
+    clearance while the near set is kept (and the contact missed); with it, none."""
+    rng = np.random.default_rng(1)
+    down = torch.tensor([0.0, -1.0, 0.0], dtype=dtype)
+    for _ in range(400):
+        d, c = float(rng.uniform(0.21, 0.5)), float(rng.uniform(0.01, 0.1))
+        pts = torch.tensor([[[off, 0.2, 0.0], [off, -d, 0.0]]], dtype=dtype)
+        mem = SeenMemory.empty(1, 1, 2, 2, quota=1, dtype=dtype)
+        mem.remember(pts, torch.ones(1, 2, dtype=torch.bool), torch.tensor([0]))
+        arm = torch.tensor([[[off - 1.0, 0.0, 0.0], [off + 1.0, 0.0, 0.0]]], dtype=dtype)
+        mem.within(arm, c)
+        moved = arm + down * mem.slack
+        got = bool(mem.within(moved, c))
+        assert got == bool(point_link_d2(pts, moved).amin(-1) < c ** 2), (d, c)
+
+
 def test_a_merged_scan_keeps_the_old_points_bound():
     """Q = 1: the near point 0.2 m on one side, the next 0.25 m on the other (slack
     0.25 - c). The arm moves 0.1 m toward the second, then a scan of far points is
