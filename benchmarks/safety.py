@@ -296,9 +296,9 @@ defaults before issue 12); bottom, hintik's defaults now.
   up to a few millimetres from their ends (1 deg apart at 0.3-0.5 m), so the clearance
   of one ray spacing (26 mm) keeps the links off the ends; the 65 episodes rerun stop
   `clearance` (64) or `cone` (1) with no contact. The memory's test stays exact but
-  tests only the 48 points nearest the arm while it moves less than their margin
-  (`hintik/seen.py`), which made a group of 100 `planar3` episodes 2.4 times faster
-  (43 -> 18 s) with the same steps.
+  tests only the points nearest the arm (48 then, 16 since issue 16) while it moves
+  less than their margin (`hintik/seen.py`), which made a group of 100 `planar3`
+  episodes 2.4 times faster (43 -> 18 s) with the same steps.
 
 **Depth.** `hint-nn` reaches 0.92 of `distance`'s median depth (0.94 from inside the
 mouth, 0.94 from outside), `hint-pinv` 0.92; on the same draws the run before

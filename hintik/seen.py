@@ -84,7 +84,7 @@ class SeenMemory(Rows):
     @classmethod
     def empty(cls, batch: int, scans: int, rays: int, joints: int, *,
               survey: torch.Tensor | None = None, survey_hit: torch.Tensor | None = None,
-              quota: int = 48, dtype: torch.dtype = torch.float64,
+              quota: int = 16, dtype: torch.dtype = torch.float64,
               device: torch.device | str = "cpu") -> SeenMemory:
         """A memory of ``scans`` scans of ``rays`` rays for arms of ``joints`` frames,
         holding the ``survey`` points ``(B, S, 3)`` (``survey_hit`` ``(B, S)`` those that
