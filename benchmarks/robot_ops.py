@@ -17,7 +17,8 @@ deferred certified check); ``kinematics`` is pytorch-kinematics' FK + Jacobian
 (``Arm.kinematics``, inside ``propose_stage``).
 
 The floor at B = 1: the robot side's ops per step times the cost of one small op here
-(the median of a (1, 3) ``add``, measured in the same run), plus its syncs. At a large B
+(the fastest of five means of 2,000 calls of a (1, 3) ``add``, measured in the same
+run), plus its syncs. At a large B
 (``--batch``) the op counts are nearly the same and the times say where the memory
 traffic is.
 """
@@ -105,7 +106,8 @@ def main() -> int:
     ap.add_argument("--robot", default="planar3")
     ap.add_argument("--space", default="planar3-bend45L")
     ap.add_argument("--steps", type=int, default=300)
-    ap.add_argument("--batch", type=int, default=1, help="episodes B (in lockstep)")
+    ap.add_argument("--batch", type=int, default=1,
+                    help="episodes B (one tube and start, the networks' weights differ)")
     ap.add_argument("--threads", type=int, default=1, help="torch threads")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
@@ -139,10 +141,10 @@ def main() -> int:
           f"{1e3 * wall / steps:.3f} ms (mean)")
     print(f"{'stage':16s} {'mean ms':>8s} {'share':>6s} {'ops/step':>9s} {'syncs/step':>10s}")
     robot_ops = robot_syncs = 0.0
-    for k in ("robot", *STAGES, "kinematics", *("net." + p for p in NET_PARTS), "sim",
-              "sim.scan", "sim.evaluate"):
+    robot = ("robot", *STAGES, "kinematics", *("net." + p for p in NET_PARTS))
+    for k in (*robot, "sim", "sim.scan", "sim.evaluate"):
         ops, ms = book.ops[k] / steps, 1e3 * seconds.get(k, 0.0) / steps
-        if k in ("robot", *STAGES, "kinematics", *("net." + p for p in NET_PARTS)):
+        if k in robot:
             robot_ops += ops
             robot_syncs += book.syncs[k] / steps
         share = f"{100 * ms / (1e3 * wall / steps):5.0f}%" if k != "sim" else "     -"

@@ -125,11 +125,11 @@ class SeenMemory(Rows):
         # in place: the memory owns its arrays (a cut copies them), and at large B they
         # are the largest of the loop's (B x 2,000 points): a copy per scan cost more than
         # the scan
-        self.points.index_put_((rows, slot), points.to(self.points.dtype))
+        points = points.to(self.points.dtype)
+        self.points.index_put_((rows, slot), points)
         self.mask.index_put_((rows, slot), hit)
         self.count.index_add_(0, index, torch.ones_like(index))
-        self.scale.index_put_((index,), torch.maximum(
-            self.scale[index], _hit_scale(points.to(self.points.dtype), hit)))
+        self.scale.index_put_((index,), torch.maximum(self.scale[index], _hit_scale(points, hit)))
         # the overwritten scan's points leave the near set
         ns = self.near_slot[index]
         gone = (ns >= start[:, None]) & (ns < start[:, None] + H)
@@ -155,11 +155,9 @@ class SeenMemory(Rows):
             self.fresh = self.fresh.masked_fill(fresh, -1)
         blocks = self._blocks(joints.shape[0], self.near.shape[1], joints)
         if len(blocks) == 1:
-            d2 = point_link_d2(self.near, joints).masked_fill(~self.near_mask, math.inf)
-            return d2.amin(-1) < clearance ** 2
-        return torch.cat([
-            point_link_d2(self.near[sl], joints[sl]).masked_fill(~self.near_mask[sl], math.inf)
-            .amin(-1) < clearance ** 2 for sl in blocks])
+            return _any_within(self.near, self.near_mask, joints, clearance)
+        return torch.cat([_any_within(self.near[sl], self.near_mask[sl], joints[sl], clearance)
+                          for sl in blocks])
 
     def _blocks(self, rows: int, points: int, joints: torch.Tensor) -> list[slice]:
         """Cache-sized blocks of ``rows`` rows of (points, links) tables (one on a GPU)."""
@@ -232,3 +230,11 @@ def _hit_scale(points: torch.Tensor, hit: torch.Tensor) -> torch.Tensor:
     if points.shape[1] == 0:
         return points.new_zeros(points.shape[0])
     return torch.where(hit, (points * points).sum(-1), 0.0).amax(-1)
+
+
+def _any_within(near: torch.Tensor, mask: torch.Tensor, joints: torch.Tensor,
+                clearance: float) -> torch.Tensor:
+    """``(B,)`` bool: a valid point of ``near`` ``(B, Q, 3)`` (``mask``) lies within
+    ``clearance`` of a link of ``joints``."""
+    d2 = point_link_d2(near, joints).masked_fill(~mask, math.inf)
+    return d2.amin(-1) < clearance ** 2
