@@ -29,11 +29,11 @@ from torch.overrides import TorchFunctionMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from hintik.arm import Arm  # noqa: E402
-from hintik.loop import RunConfig, simulate  # noqa: E402
 from hintik.machine import cpu_name  # noqa: E402
-from hintik.scenarios import START_POSES  # noqa: E402
-from hintik.space import Space  # noqa: E402
+from hintik.robot.arm import Arm  # noqa: E402
+from hintik.sim.loop import RunConfig, simulate  # noqa: E402
+from hintik.sim.scenarios import START_POSES  # noqa: E402
+from hintik.sim.spaces.tube import Space  # noqa: E402
 from hintik.timing import bench  # noqa: E402
 
 

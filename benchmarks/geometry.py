@@ -31,11 +31,11 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run from a checkout
 
-from hintik.arm import Arm  # noqa: E402
-from hintik.sensor import ExploringSensor, SensorConfig  # noqa: E402
-from hintik.space import Space, bundled_spaces  # noqa: E402
+from hintik.robot.arm import Arm  # noqa: E402
+from hintik.sim.sensor import ExploringSensor, SensorConfig  # noqa: E402
+from hintik.sim.spaces.tube import Space, bundled_spaces  # noqa: E402
+from hintik.sim.world import world_of  # noqa: E402
 from hintik.timing import machine_info  # noqa: E402
-from hintik.world import world_of  # noqa: E402
 
 
 def _time(fn, repeat: int) -> float:

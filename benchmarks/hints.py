@@ -18,12 +18,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hintik.arm import Arm
-from hintik.hints import wrap
-from hintik.loop import RunConfig, simulate
 from hintik.machine import cpu_name
-from hintik.scenarios import START_POSES, SUITE_ROBOTS, suite
-from hintik.space import Space
+from hintik.robot.arm import Arm
+from hintik.robot.hints import wrap
+from hintik.sim.loop import RunConfig, simulate
+from hintik.sim.scenarios import START_POSES, SUITE_ROBOTS, suite
+from hintik.sim.spaces.tube import Space
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 GENERATORS = ("path", "fuzzy-paper", "fuzzy-tuned")

@@ -27,9 +27,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from hintik.linalg import _by_svd, damped_pinv, damped_pinv_svd  # noqa: E402
 from hintik.machine import cpu_name  # noqa: E402
-from hintik.network import HintNetwork, NetworkConfig  # noqa: E402
+from hintik.robot.linalg import _by_svd, damped_pinv, damped_pinv_svd  # noqa: E402
+from hintik.robot.network import HintNetwork, NetworkConfig  # noqa: E402
 
 
 def best_us(f, n: int) -> float:

@@ -6,8 +6,8 @@
 At B = 1 a control step costs (number of dispatched ops) x (cost of one op) plus the
 host syncs (``bool(t)``, ``int(t)``, ``t.item()``), each a wait on the tensor. This
 runs one episode of ``simulate`` (default controller) twice: once timing each stage (mean) of
-:class:`hintik.OnlineIK` (the functions of :mod:`hintik.online`) and the network's
-parts (:class:`hintik.network.HintNetwork` ``_problem``, ``_iterate``, ``_result``), and
+:class:`hintik.OnlineIK` (the functions of :mod:`hintik.robot.online`) and the network's
+parts (:class:`hintik.robot.network.HintNetwork` ``_problem``, ``_iterate``, ``_result``), and
 once under a ``TorchDispatchMode`` that counts the aten ops and the syncs
 (``aten._local_scalar_dense``, ``aten.is_nonzero``) each makes. Times are inclusive
 (a stage's row contains the network's rows it calls); op counts are exclusive (an op is
@@ -39,14 +39,14 @@ from torch.utils._python_dispatch import TorchDispatchMode
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-import hintik.loop as loop  # noqa: E402
-import hintik.network as network  # noqa: E402
-import hintik.online as online  # noqa: E402
-from hintik.arm import Arm  # noqa: E402
+import hintik.robot.network as network  # noqa: E402
+import hintik.robot.online as online  # noqa: E402
+import hintik.sim.loop as loop  # noqa: E402
 from hintik.cli.common import suggested_theta0, theta0  # noqa: E402
-from hintik.loop import RunConfig, simulate  # noqa: E402
 from hintik.machine import cpu_name  # noqa: E402
-from hintik.space import Space  # noqa: E402
+from hintik.robot.arm import Arm  # noqa: E402
+from hintik.sim.loop import RunConfig, simulate  # noqa: E402
+from hintik.sim.spaces.tube import Space  # noqa: E402
 
 STAGES = ("plan_stage", "advance_stage", "hint_stage", "control_stage", "propose_stage",
           "guard_stage", "apply_stage")

@@ -6,7 +6,7 @@
     python benchmarks/safety.py --redo reach,cone --controllers hint-nn --out docs
 
 Episodes are split evenly over the bundled planar arms. Episode i of an arm draws its
-tube and start pose with :func:`hintik.random_tubes.random_episode` from the seed
+tube and start pose with :func:`hintik.sim.spaces.random_tube.random_episode` from the seed
 ``(arm index, i)``, and runs its controllers with seed i. Episodes run in groups of
 ``--batch`` (one batched ``simulate`` per group and controller, one space per
 episode). Each group's rows are appended to ``safety.csv`` as soon as the group is
@@ -41,11 +41,11 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from hintik.arm import Arm  # noqa: E402
-from hintik.loop import RunConfig, simulate  # noqa: E402
 from hintik.plot import draw_episode  # noqa: E402
-from hintik.random_tubes import RandomTubeConfig, random_episode  # noqa: E402
-from hintik.space import Space  # noqa: E402
+from hintik.robot.arm import Arm  # noqa: E402
+from hintik.sim.loop import RunConfig, simulate  # noqa: E402
+from hintik.sim.spaces.random_tube import RandomTubeConfig, random_episode  # noqa: E402
+from hintik.sim.spaces.tube import Space  # noqa: E402
 
 ARMS = ("planar3", "planar4", "planar5")
 CONTROLLERS = ("hint-nn", "hint-pinv", "pinv", "distance")
@@ -297,7 +297,7 @@ defaults before issue 12); bottom, hintik's defaults now.
   of one ray spacing (26 mm) keeps the links off the ends; the 65 episodes rerun stop
   `clearance` (64) or `cone` (1) with no contact. The memory's test stays exact but
   tests only the points nearest the arm (48 then, 16 since issue 16) while it moves
-  less than their margin (`hintik/seen.py`), which made a group of 100 `planar3`
+  less than their margin (`hintik/robot/seen.py`), which made a group of 100 `planar3`
   episodes 2.4 times faster (43 -> 18 s) with the same steps.
 
 **Depth.** `hint-nn` reaches 0.92 of `distance`'s median depth (0.94 from inside the
@@ -316,7 +316,7 @@ within 5 cm of their start, 152 do now.
   joint 3 came back), until link 3 lay past the located mouth beside the tube and the
   cone stopped the arm. The controller is now given `L^T L (theta_h - theta)` (L: joint
   changes to absolute link-angle changes), the descent direction of the links' angle
-  errors (`PathHint(metric="link")`, the default; `hintik.hints.link_metric`, tested
+  errors (`PathHint(metric="link")`, the default; `hintik.robot.hints.link_metric`, tested
   against autograd): r71 goes 2.14 m in (`distance` 1.26 m), planar4 r111, r164, r105
   (stopped at 0) 1.76, 1.94 and 2.64 m. The backoff's test case (planar4 r192) now goes
   in without the backoff too. Its cost: the metric's gain depends on the pose (the
@@ -568,7 +568,7 @@ def report(out: Path, elapsed: float, compare: list[str] | None = None) -> None:
         f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), CPU, float64; "
         f"load average {os.getloadavg()[0]:.1f} (shared: times are indicative).", "",
         *(note.read_text().strip().splitlines() + [""] if note.exists() else []),
-        "Each episode is a tube drawn by `hintik.random_tubes.random_episode` "
+        "Each episode is a tube drawn by `hintik.sim.spaces.random_tube.random_episode` "
         "(`RandomTubeConfig()` defaults, in the arm's link lengths) for one of the bundled "
         "planar arms, started just inside or just outside the mouth; every controller runs "
         "the same episodes. `collided (loop)`: the loop's certified swept check; `contact "

@@ -24,12 +24,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hintik.arm import Arm
-from hintik.hints import HintContext, SpatialPathHint, inside_from_arc
 from hintik.machine import cpu_name
-from hintik.planner import Path as PlannedPath
-from hintik.planner import Segments, new_path, project
-from hintik.space import Space, bundled_spaces
+from hintik.robot.arm import Arm
+from hintik.robot.hints import HintContext, SpatialPathHint, inside_from_arc
+from hintik.robot.planner import Path as PlannedPath
+from hintik.robot.planner import Segments, new_path, project
+from hintik.sim.spaces.tube import Space, bundled_spaces
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 T = torch.float64

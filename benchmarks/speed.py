@@ -37,8 +37,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run from a checkout
 
-from hintik.arm import resolve_robot  # noqa: E402
-from hintik.scenarios import START_POSES  # noqa: E402
+from hintik.robot.arm import resolve_robot  # noqa: E402
+from hintik.sim.scenarios import START_POSES  # noqa: E402
 
 CONTROLLERS = ("pinv", "dls", "nullspace", "hint-pinv", "hint-nn", "hint-nn-paper", "distance")
 #: extra ``hintik bench`` options: the paper's network runs as written (as in the suite)

@@ -36,11 +36,11 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from hintik.arm import Arm  # noqa: E402
-from hintik.loop import RunConfig, simulate  # noqa: E402
 from hintik.reproduce import as_written_config  # noqa: E402
-from hintik.scenarios import START_POSES, SUITE_ROBOTS, suite  # noqa: E402
-from hintik.space import Space  # noqa: E402
+from hintik.robot.arm import Arm  # noqa: E402
+from hintik.sim.loop import RunConfig, simulate  # noqa: E402
+from hintik.sim.scenarios import START_POSES, SUITE_ROBOTS, suite  # noqa: E402
+from hintik.sim.spaces.tube import Space  # noqa: E402
 from hintik.timing import controller_for, machine_info  # noqa: E402
 
 

@@ -31,11 +31,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run from a checkout
 
-from hintik.arm import Arm  # noqa: E402
 from hintik.errors import HintikError  # noqa: E402
-from hintik.loop import RunConfig, simulate  # noqa: E402
 from hintik.machine import machine_info  # noqa: E402
-from hintik.space import Space, bundled_spaces  # noqa: E402
+from hintik.robot.arm import Arm  # noqa: E402
+from hintik.sim.loop import RunConfig, simulate  # noqa: E402
+from hintik.sim.spaces.tube import Space, bundled_spaces  # noqa: E402
 
 CONTROLLERS = ("pinv", "dls", "nullspace", "hint-pinv", "hint-nn", "distance")
 FIELDS = ("robot", "space", "controller", "status", "reason", "collided", "depth_m",

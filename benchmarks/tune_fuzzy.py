@@ -27,13 +27,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hintik.arm import Arm
-from hintik.fuzzy import HintFuzzySystem, paper_defaults
-from hintik.hints import HintContext, PathHint, fuzzy_inputs, wrap
-from hintik.loop import RunConfig, simulate
 from hintik.machine import cpu_name
-from hintik.scenarios import START_POSES, suite
-from hintik.space import Space
+from hintik.robot.arm import Arm
+from hintik.robot.fuzzy import HintFuzzySystem, paper_defaults
+from hintik.robot.hints import HintContext, PathHint, fuzzy_inputs, wrap
+from hintik.sim.loop import RunConfig, simulate
+from hintik.sim.scenarios import START_POSES, suite
+from hintik.sim.spaces.tube import Space
 
 OUT = Path(__file__).resolve().parent.parent / "hintik" / "data" / "fuzzy"
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from hintik import _moved
 from hintik.errors import (
     ConfigError,
     HintikError,
@@ -21,41 +22,46 @@ from hintik.errors import (
 
 __version__ = "0.1.0"
 
+# the modules' old top-level names (hintik.online, hintik.space, ...) for one release
+_moved.install()
+
 _LAZY = {
-    "Arm": "hintik.arm",
-    "Space": "hintik.space",
-    "tube": "hintik.space",
-    "turtle_centerline": "hintik.space",
-    "Pipe": "hintik.spaces.pipe",
-    "pipe": "hintik.spaces.pipe",
-    "pipe_from_turns": "hintik.spaces.pipe",
-    "turns_centerline": "hintik.spaces.pipe",
-    "Mesh": "hintik.spaces.mesh",
-    "mesh": "hintik.spaces.mesh",
-    "mesh_from_pipe": "hintik.spaces.mesh",
-    "simulate": "hintik.loop",
-    "OnlineIK": "hintik.online",
-    "measured_scan": "hintik.online",
-    "RunConfig": "hintik.loop",
-    "Rollout": "hintik.loop",
-    "SensorConfig": "hintik.sensor",
-    "PlannerConfig": "hintik.planner",
-    "Episode": "hintik.result",
+    "Arm": "hintik.robot.arm",
+    "Space": "hintik.sim.spaces.tube",
+    "tube": "hintik.sim.spaces.tube",
+    "turtle_centerline": "hintik.sim.spaces.tube",
+    "Pipe": "hintik.sim.spaces.pipe",
+    "pipe": "hintik.sim.spaces.pipe",
+    "pipe_from_turns": "hintik.sim.spaces.pipe",
+    "turns_centerline": "hintik.sim.spaces.pipe",
+    "Mesh": "hintik.sim.spaces.mesh",
+    "mesh": "hintik.sim.spaces.mesh",
+    "mesh_from_pipe": "hintik.sim.spaces.mesh",
+    "simulate": "hintik.sim.loop",
+    "OnlineIK": "hintik.robot.online",
+    "Limit": "hintik.robot.guard",
+    "Candidate": "hintik.robot.guard",
+    "measured_scan": "hintik.robot.online",
+    "RunConfig": "hintik.sim.loop",
+    "Rollout": "hintik.sim.loop",
+    "SensorConfig": "hintik.sim.sensor",
+    "PlannerConfig": "hintik.robot.planner",
+    "Episode": "hintik.sim.result",
     "plot_episode": "hintik.plot",
     "plot_episode_3d": "hintik.plot3d",
     "write_html": "hintik.plot3d",
-    "make_controller": "hintik.controllers",
-    "make_hint": "hintik.hints",
-    "CONTROLLERS": "hintik.controllers",
-    "HINTS": "hintik.hints",
+    "make_controller": "hintik.robot.controllers",
+    "make_hint": "hintik.robot.hints",
+    "CONTROLLERS": "hintik.robot.controllers",
+    "HINTS": "hintik.robot.hints",
     "sweep": "hintik.sweeps",
-    "random_tube": "hintik.random_tubes",
-    "RandomTubeConfig": "hintik.random_tubes",
-    "random_episode": "hintik.random_tubes",
-    "start_pose": "hintik.random_tubes",
-    "random_pipe": "hintik.spaces.random_pipe",
-    "RandomPipeConfig": "hintik.spaces.random_pipe",
-    "random_pipe_episode": "hintik.spaces.random_pipe",
+    "random_tube": "hintik.sim.spaces.random_tube",
+    "RandomTubeConfig": "hintik.sim.spaces.random_tube",
+    "random_episode": "hintik.sim.spaces.random_tube",
+    "start_pose": "hintik.sim.spaces.random_tube",
+    "random_pipe": "hintik.sim.spaces.random_pipe",
+    "RandomPipeConfig": "hintik.sim.spaces.random_pipe",
+    "random_pipe_episode": "hintik.sim.spaces.random_pipe",
 }
 
 __all__ = [

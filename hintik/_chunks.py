@@ -1,7 +1,7 @@
 """Row blocks for memory-bound batched work.
 
 At large B the loop's biggest array, the guard's point-to-segment table
-(:func:`hintik.planner.project`), outgrows the CPU's caches, and an op on it costs
+(:func:`hintik.robot.planner.project`), outgrows the CPU's caches, and an op on it costs
 its memory traffic. Working on blocks of rows whose arrays fit in the cache
 is faster (2x on the projection at B = 4096 here; ``benchmarks/`` measures it), and
 rows are independent, so a block's results equal the whole batch's.

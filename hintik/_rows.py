@@ -13,8 +13,8 @@ class Rows:
     """A dataclass of per-episode state whose rows are cut together by :meth:`keep`.
 
     Every field holds one row per episode of the batch: a tensor (its first dimension),
-    an object with ``rows(index)`` returning the kept rows (:class:`~hintik.arm.Kinematics`,
-    :class:`~hintik.planner.Path`), an object with an in-place ``keep(index)`` (a
+    an object with ``rows(index)`` returning the kept rows (:class:`~hintik.robot.arm.Kinematics`,
+    :class:`~hintik.robot.planner.Path`), an object with an in-place ``keep(index)`` (a
     controller, a hint generator, the sensor, a cache), a number that is the same for every
     row, or ``None``. Anything else is an
     error, so a forgotten piece of state cannot silently keep the rows of finished

@@ -18,13 +18,13 @@ import numpy as np
 import torch
 
 from hintik.errors import ConfigError, HintikError, OutputError
-from hintik.example32 import PAPER_CASES, PAPER_OUTPUTS
-from hintik.geometry import closest_points
+from hintik.sim.example32 import PAPER_CASES, PAPER_OUTPUTS
+from hintik.sim.geometry import closest_points
 
 if TYPE_CHECKING:
-    from hintik.example32 import Example32Result
-    from hintik.result import Episode
-    from hintik.space import AnySpace, Space
+    from hintik.sim.example32 import Example32Result
+    from hintik.sim.result import Episode
+    from hintik.sim.spaces.tube import AnySpace, Space
 
 __all__ = [
     "check_image_type",

@@ -13,9 +13,10 @@ every step behind a time slider and a play button.
 The space is read by duck type, ``getattr(space, "kind", "planar")``:
 
 * ``"pipe"``: ``centerline (P, 3)`` [m] from the mouth and ``radius`` [m]
-  (:class:`hintik.spaces.pipe.Pipe`);
+  (:class:`hintik.sim.spaces.pipe.Pipe`);
 * ``"mesh"``: ``vertices (V, 3)`` [m] and ``faces (F, 3)`` vertex indices;
-* ``"planar"``: ``walls (W, 2, 3)`` [m] and ``diameter`` [m] (:class:`hintik.space.Space`).
+* ``"planar"``: ``walls (W, 2, 3)`` [m] and ``diameter`` [m]
+  (:class:`hintik.sim.spaces.tube.Space`).
 
 The arm is always drawn over the space (the tube is see-through), so a snapshot
 inside the pipe stays visible from any view.
@@ -43,10 +44,10 @@ from hintik.plot import (
     first_contact,
     profiles_panel,
 )
-from hintik.spaces.pipe_geometry import pipe_point_clearance
+from hintik.sim.spaces.pipe_geometry import pipe_point_clearance
 
 if TYPE_CHECKING:
-    from hintik.result import Episode
+    from hintik.sim.result import Episode
 
 __all__ = [
     "html_available",
@@ -195,7 +196,7 @@ def contact_point_3d(ep: Episode, space: Any, step: int) -> np.ndarray | None:
     is not known (a mesh).
 
     A planar space: :func:`hintik.plot.contact_point`; a pipe: the least clearance
-    (:func:`hintik.spaces.pipe_geometry.pipe_point_clearance`) over 65 points a link.
+    (:func:`hintik.sim.spaces.pipe_geometry.pipe_point_clearance`) over 65 points a link.
     """
     kind = _kind(space)
     if kind == "planar":

@@ -25,16 +25,16 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from hintik.arm import Arm
-from hintik.config import RunConfig
 from hintik.errors import OutputError, SpaceError
-from hintik.example32 import PAPER_CASES, PAPER_OUTPUTS, run_example32
-from hintik.loop import simulate
-from hintik.planner import PlannerConfig
 from hintik.plot import episode_title, plot_episode, plot_example32
 from hintik.plot3d import plot_episode_3d
-from hintik.scenarios import PAPER_SCENARIOS, SPATIAL_SCENARIOS, Scenario
-from hintik.space import Space
+from hintik.robot.arm import Arm
+from hintik.robot.config import RunConfig
+from hintik.robot.planner import PlannerConfig
+from hintik.sim.example32 import PAPER_CASES, PAPER_OUTPUTS, run_example32
+from hintik.sim.loop import simulate
+from hintik.sim.scenarios import PAPER_SCENARIOS, SPATIAL_SCENARIOS, Scenario
+from hintik.sim.spaces.tube import Space
 
 __all__ = ["reproduce", "as_written_config", "format_table", "PAPER_RESULTS", "AS_WRITTEN"]
 

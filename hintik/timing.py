@@ -24,10 +24,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from hintik.controllers import make_controller
 from hintik.errors import ConfigError
-from hintik.loop import Rollout, RunConfig, simulate
 from hintik.machine import check_device, machine_info
+from hintik.robot.controllers import make_controller
+from hintik.sim.loop import Rollout, RunConfig, simulate
 
 __all__ = ["BenchResult", "bench", "controller_for", "machine_info", "DTYPES"]
 

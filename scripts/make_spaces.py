@@ -10,7 +10,7 @@ The round pipes (``pipe_*``, issue 13) have their mouths in front of spatial7
 ``PIPE_MOUTH``, their first leg along +x; their start poses for the spatial arms
 are computed by ``scripts/pipe_start_poses.py`` and kept when the pipes are rewritten.
 The mesh duct (``mesh_duct``: a JSON file and its binary STL) is
-:func:`hintik.spaces.mesh.mesh_from_pipe` around a pipe with the same mouth and a
+:func:`hintik.sim.spaces.mesh.mesh_from_pipe` around a pipe with the same mouth and a
 round 90 deg bend, its bulkhead a disc of 2 m about the mouth (wider than spatial7
 can reach around) and its far end closed. Run:
 
@@ -27,11 +27,11 @@ import numpy as np
 import torch
 import trimesh
 
-from hintik.arm import Arm
-from hintik.scenarios import START_POSES
-from hintik.space import Space, tube, turtle_centerline
-from hintik.spaces.mesh import mesh_from_pipe
-from hintik.spaces.pipe import Pipe, pipe, pipe_from_turns
+from hintik.robot.arm import Arm
+from hintik.sim.scenarios import START_POSES
+from hintik.sim.spaces.mesh import mesh_from_pipe
+from hintik.sim.spaces.pipe import Pipe, pipe, pipe_from_turns
+from hintik.sim.spaces.tube import Space, tube, turtle_centerline
 
 OUT = Path(__file__).resolve().parent.parent / "hintik" / "data" / "spaces"
 

@@ -1,7 +1,7 @@
 """Write suggested start poses of the spatial arms into the bundled pipes' files.
 
 For every bundled round pipe (``hintik/data/spaces/pipe_*.json``) and every bundled
-spatial arm (``snake``, ``spatial7``), :func:`hintik.spaces.start_pose.pipe_start_pose`
+spatial arm (``snake``, ``spatial7``), :func:`hintik.sim.spaces.start_pose.pipe_start_pose`
 finds a pose outside the bulkhead with the end-effector 3 cm before the mouth on the
 pipe's axis, its x axis into the pipe; the file's ``start_poses`` gets it in degrees
 (rounded to 1e-6 deg). Pipes whose mouth, axis and radius agree get the same pose.
@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hintik.arm import Arm
-from hintik.space import Space
-from hintik.spaces.pipe import Pipe
-from hintik.spaces.start_pose import pipe_start_pose
+from hintik.robot.arm import Arm
+from hintik.sim.spaces.pipe import Pipe
+from hintik.sim.spaces.start_pose import pipe_start_pose
+from hintik.sim.spaces.tube import Space
 
 SPACES = Path(__file__).resolve().parent.parent / "hintik" / "data" / "spaces"
 ROBOTS = ("snake", "spatial7")

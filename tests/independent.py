@@ -2,7 +2,7 @@
 
 It reads only what a rollout recorded (joint angles, frame origins, targets) and a
 space's wall segments, and computes everything by brute force in numpy: no
-``hintik.metrics``, no ``hintik.geometry``, no forward kinematics of the package.
+``hintik.sim.metrics``, no ``hintik.sim.geometry``, no forward kinematics of the package.
 Tests that judge a controller (does it track, does it stay clear of the walls) use
 it, so that a figure is not checked by the code that produced it.
 

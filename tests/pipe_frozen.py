@@ -1,5 +1,5 @@
 """A frozen copy of the round-pipe kernels as of commit bc09f71, the reference
-for the fast kernels of :mod:`hintik.spaces.pipe_geometry`: the same semantics, computed
+for the fast kernels of :mod:`hintik.sim.spaces.pipe_geometry`: the same semantics, computed
 the straightforward way (every segment's cylinder and both end balls, (..., 3) temporaries,
 a fixed S-pass chain, 33 samples on every link). Do not optimise this file.
 """
@@ -10,7 +10,7 @@ import math
 
 import torch
 
-_EPS = 1e-12  # hintik.geometry's clamp of a segment's squared length
+_EPS = 1e-12  # hintik.sim.geometry's clamp of a segment's squared length
 
 
 def point_segment_distance(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

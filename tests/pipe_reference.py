@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hintik.spaces.pipe import turns_centerline
+from hintik.sim.spaces.pipe import turns_centerline
 
 
 def polyline_distance(x: np.ndarray, c: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Tests of hintik.arm against independent references.
+"""Tests of hintik.robot.arm against independent references.
 
 References written here, never the code under test: cumulative-angle planar
 kinematics and its closed-form Jacobian, a numpy product of homogeneous
@@ -16,8 +16,8 @@ import pytest
 import torch
 from cases import joint, robot
 
-from hintik.arm import Arm, bundled_robots
 from hintik.errors import RobotError
+from hintik.robot.arm import Arm, bundled_robots
 
 PLANAR = {"planar3": (3, 1.0), "planar4": (4, 1.0), "planar5": (5, 0.75)}
 BATCHES = (1, 3, 6, 7)

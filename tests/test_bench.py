@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import torch
 
-from hintik.arm import Arm
 from hintik.cli import main
-from hintik.controllers.distance import Distance
-from hintik.loop import RunConfig
-from hintik.space import Space
+from hintik.robot.arm import Arm
+from hintik.sim.distance import Distance
+from hintik.sim.loop import RunConfig
+from hintik.sim.spaces.tube import Space
 from hintik.timing import bench, controller_for
 
 ARGS = ["bench", "planar3", "planar3-bend45L", "--theta0=165,-153,-11"]

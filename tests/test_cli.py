@@ -20,9 +20,9 @@ import pytest
 from cases import ROBOT_PATHS, SPACE_CASES, SPACE_PATHS, URDF_CASES, Case, file_bytes, joint, robot
 
 from hintik.cli import _parser, main
-from hintik.controllers import CONTROLLERS
-from hintik.hints import HINTS
-from hintik.space import Space
+from hintik.robot.controllers import CONTROLLERS
+from hintik.robot.hints import HINTS
+from hintik.sim.spaces.tube import Space
 
 ROOT = Path(__file__).resolve().parent.parent
 START = "--theta0=165,-153,-11"  # planar3 at the mouth of the bundled tubes
@@ -226,12 +226,12 @@ def test_usage_errors_are_short(capsys, args, needles) -> None:
 
 
 def test_internal_error_is_two_lines_not_a_traceback(capsys, monkeypatch) -> None:
-    import hintik.loop
+    import hintik.sim.loop
 
     def broken(*args, **kwargs):
         raise RuntimeError("something\ninside broke")
 
-    monkeypatch.setattr(hintik.loop, "simulate", broken)
+    monkeypatch.setattr(hintik.sim.loop, "simulate", broken)
     monkeypatch.delenv("HINTIK_DEBUG", raising=False)
     rc, _, err = run_cli(capsys, "run", "planar3", TUBE, START)
     lines = err.strip().splitlines()

@@ -14,16 +14,16 @@ import numpy as np
 import pytest
 import torch
 
-from hintik.arm import Arm
-from hintik.controllers import CONTROLLERS, StepInput, make_controller
-from hintik.controllers.distance import (
+from hintik.errors import ConfigError
+from hintik.robot.arm import Arm
+from hintik.robot.controllers import CONTROLLERS, StepInput, make_controller
+from hintik.sim.distance import (
     Distance,
     closest_points,
     critical_point,
     point_jacobian,
 )
-from hintik.errors import ConfigError
-from hintik.geometry import segment_distance
+from hintik.sim.geometry import segment_distance
 
 F64 = torch.float64
 
@@ -292,9 +292,9 @@ def test_registered_map_aware_and_validated() -> None:
 
 
 def test_in_the_loop_no_collision_and_tracking_kept() -> None:
-    from hintik.loop import RunConfig, simulate
-    from hintik.scenarios import START_POSES
-    from hintik.space import Space
+    from hintik.sim.loop import RunConfig, simulate
+    from hintik.sim.scenarios import START_POSES
+    from hintik.sim.spaces.tube import Space
 
     arm = Arm("planar3")
     spaces = [Space.load(n) for n in ("planar3-bend45L", "planar3-bend60R")]

@@ -29,7 +29,6 @@ from cases import (
 
 import hintik
 from hintik import Arm, RunConfig, Space
-from hintik.controllers import Controller, StepInput, StepOutput, damped_pinv, make_controller
 from hintik.errors import (
     OutputError,
     PoseError,
@@ -38,9 +37,10 @@ from hintik.errors import (
     UnknownNameError,
     short_list,
 )
-from hintik.hints import make_hint
-from hintik.loop import simulate
-from hintik.planner import PlannerConfig
+from hintik.robot.controllers import Controller, StepInput, StepOutput, damped_pinv, make_controller
+from hintik.robot.hints import make_hint
+from hintik.robot.planner import PlannerConfig
+from hintik.sim.loop import simulate
 
 START = np.radians([165.0, -153.0, -11.0])  # planar3 at the mouth of the bundled tubes
 

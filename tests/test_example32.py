@@ -1,4 +1,4 @@
-"""Tests of the section 3.2 illustrative example (hintik.example32)."""
+"""Tests of the section 3.2 illustrative example (hintik.sim.example32)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import pytest
 
 from hintik.errors import ConfigError
-from hintik.example32 import PAPER_CASES, run_example32
+from hintik.sim.example32 import PAPER_CASES, run_example32
 
 Z = PAPER_CASES[0][0]  # 31.25
 

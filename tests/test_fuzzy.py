@@ -1,4 +1,4 @@
-"""Tests of hintik.fuzzy against independent references.
+"""Tests of hintik.robot.fuzzy against independent references.
 
 The references here are written from the paper (section 4.1) and do not call the
 code under test: the rule tables are re-typed from Tables 1-3 as label strings,
@@ -17,7 +17,7 @@ from torch.autograd import gradcheck
 from torch.func import functional_call
 
 from hintik.errors import ConfigError
-from hintik.fuzzy import (
+from hintik.robot.fuzzy import (
     ConeAngleModel,
     FunctionSugeno,
     GaussianMF,

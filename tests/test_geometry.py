@@ -1,4 +1,4 @@
-"""Tests of hintik.geometry against brute force.
+"""Tests of hintik.sim.geometry against brute force.
 
 References: ray marching (dense samples along each ray, the first one within
 ``eps`` of a wall, and a sign-change crossing test for arbitrary walls) and
@@ -16,7 +16,7 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hintik.geometry import (
+from hintik.sim.geometry import (
     cast_rays,
     point_segment_distance,
     segment_distance,
@@ -388,7 +388,7 @@ def test_segments_intersect_for_crossing_segments() -> None:
 def test_planar_segment_distance_equals_the_3d_kernel() -> None:
     """The 2-D kernel (crossing test + end points) against the general 3-D one, including
     crossing, touching, collinear (overlapping and apart) and degenerate segments."""
-    from hintik.geometry import segment_distance_2d
+    from hintik.sim.geometry import segment_distance_2d
 
     rng = np.random.default_rng(3)
     p = rng.uniform(-1, 1, size=(400, 4, 2))

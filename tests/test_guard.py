@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from hintik.guard import (
+from hintik.robot.guard import (
     Candidate,
     Cone,
     Guard,
@@ -17,8 +17,8 @@ from hintik.guard import (
     Reach,
     Tracking,
 )
-from hintik.planner import Projection
-from hintik.status import REASONS
+from hintik.robot.planner import Projection
+from hintik.robot.status import REASONS
 
 T = torch.float64
 
@@ -150,15 +150,16 @@ def test_unguarded_and_empty_guard():
 
 
 def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
-    """:func:`hintik.online.backoff` on four episodes against a stand-in guard: episode 0
+    """:meth:`Guard.decide`'s backoff on four episodes against stand-in limits: episode 0
     is refused until its self-motion is a quarter (accepted at the second try), episode 1
     is accepted as it is, episode 2 refused at every try, episode 3's controller failed
     (its zero step is never tried and it stays flagged). The task part and the null space
     come from numpy's least squares here, not from the code under test."""
+    from dataclasses import replace
+
     import numpy as np
 
-    from hintik.config import RunConfig
-    from hintik.online import Proposal, backoff
+    from hintik.robot.online import Proposal
 
     g = torch.Generator().manual_seed(3)
     J = torch.randn(4, 2, 4, generator=g, dtype=torch.float64)
@@ -179,7 +180,7 @@ def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
         return Proposal(step=step, kin=None, links=None, projection=None,  # type: ignore[arg-type]
                         finite=ok)
 
-    class StandIn:
+    class StandIn(Guard):
         calls = 0
 
         def check(self, c: Candidate) -> torch.Tensor:
@@ -190,9 +191,7 @@ def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
                                  0, REASONS.index("clearance" if later else "cone"),
                                  REASONS.index("cone")])
 
-    class Fx:
-        config = RunConfig(backoff=3)
-        guard = StandIn()
+    guard = StandIn([], backoff=3)
 
     J[3, 0, 0] = math.nan  # an episode that is not tried: its Jacobian is never used
 
@@ -202,9 +201,9 @@ def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
         tries.append(d)
         return proposal(d)
 
-    first = Fx.guard.check(proposal(dth).step)
-    prop, why = backoff(Fx, torch.ones(4, dtype=torch.bool), proposal(dth, finite=False),  # type: ignore[arg-type]
-                        first, propose)
+    start = proposal(dth, finite=False)
+    finite = start.finite  # as the guard stage passes it: a failed row is not eligible
+    prop, why = guard.decide(start, finite, lambda d: replace(propose(d), finite=finite))
     assert why.tolist()[:3] == [0, 0, REASONS.index("cone")]  # the first refusal's
     assert prop.finite.tolist() == [True, True, True, False]
     assert torch.equal(prop.step.dtheta[3], dth[3])
@@ -221,8 +220,8 @@ def test_backoff_halves_only_the_self_motion_and_keeps_accepted_steps() -> None:
 
 
 def test_backoff_settings() -> None:
-    from hintik.config import RunConfig
     from hintik.errors import ConfigError
+    from hintik.robot.config import RunConfig
 
     assert RunConfig().backoff == 3 and RunConfig().without_safety().backoff == 0
     assert RunConfig(backoff=0).with_safety().backoff == 3

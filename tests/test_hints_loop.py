@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-from hintik.arm import Arm
 from hintik.errors import ConfigError, UnknownNameError
-from hintik.hints import (
+from hintik.robot.arm import Arm
+from hintik.robot.hints import (
     HintContext,
     PathHint,
     inside_from_arc,
@@ -21,11 +21,11 @@ from hintik.hints import (
     place_behind,
     to_joint_hint,
 )
-from hintik.loop import RunConfig, simulate
-from hintik.planner import new_path, project, window
-from hintik.scenarios import START_POSES
-from hintik.sensor import SensorConfig
-from hintik.space import Space
+from hintik.robot.planner import new_path, project, window
+from hintik.sim.loop import RunConfig, simulate
+from hintik.sim.scenarios import START_POSES
+from hintik.sim.sensor import SensorConfig
+from hintik.sim.spaces.tube import Space
 
 T = torch.float64
 
@@ -255,7 +255,7 @@ def planar3_runs():
 
 
 def test_default_controller_tracks_and_stays_clear(planar3_runs) -> None:
-    """Judged by tests/independent.py from the recorded joints, not by hintik.metrics.
+    """Judged by tests/independent.py from the recorded joints, not by hintik.sim.metrics.
 
     The guard stops a run ``blocked`` rather than let the end-effector leave p_d by more
     than ``tracking_tol`` (1 mm) or a joint move more than ``max_joint_step`` (2 deg), so
@@ -355,7 +355,7 @@ def test_finished_rows_cut_out_equal_episodes_run_alone(name: str, max_steps: in
     """Episodes that finish at different steps are cut out of the batch (the controller's
     and the sensor's state with them), and only the episodes that replan scan; each
     episode still equals the same episode run alone (B = 1)."""
-    from hintik.controllers import make_controller
+    from hintik.robot.controllers import make_controller
 
     base = type(make_controller(name))
     kept: list[int] = []

@@ -24,10 +24,10 @@ import torch
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from hintik.arm import Arm, resolve_robot
 from hintik.cli.common import theta0 as _theta0
 from hintik.errors import HintikError
-from hintik.space import Space
+from hintik.robot.arm import Arm, resolve_robot
+from hintik.sim.spaces.tube import Space
 
 FUZZ = settings(
     max_examples=100,

@@ -10,11 +10,11 @@ import pytest
 import torch
 
 import hintik
-from hintik.arm import Kinematics
-from hintik.loop import RunConfig, simulate
-from hintik.online import Rows
-from hintik.scenarios import START_POSES, suite
-from hintik.space import Space
+from hintik.robot.arm import Kinematics
+from hintik.robot.online import Rows
+from hintik.sim.loop import RunConfig, simulate
+from hintik.sim.scenarios import START_POSES, suite
+from hintik.sim.spaces.tube import Space
 
 
 class Counter:

@@ -28,21 +28,21 @@ import trimesh
 from trimesh.ray.ray_triangle import RayMeshIntersector
 
 from hintik import cli
-from hintik.arm import Arm
 from hintik.errors import SpaceError
-from hintik.geometry import segment_distance
-from hintik.space import Space, bundled_spaces
-from hintik.spaces import mesh as mesh_module
-from hintik.spaces import mesh_geometry
-from hintik.spaces.mesh import Mesh, MeshWorld, mesh, mesh_from_pipe
-from hintik.spaces.mesh_geometry import (
+from hintik.robot.arm import Arm
+from hintik.sim.geometry import segment_distance
+from hintik.sim.spaces import mesh as mesh_module
+from hintik.sim.spaces import mesh_geometry
+from hintik.sim.spaces.mesh import Mesh, MeshWorld, mesh, mesh_from_pipe
+from hintik.sim.spaces.mesh_geometry import (
     cast_rays_mesh,
     mesh_clearance,
     point_triangle_distance,
     segment_triangle_distance,
 )
-from hintik.spaces.pipe import pipe
-from hintik.world import PipeWorld, world_of
+from hintik.sim.spaces.pipe import pipe
+from hintik.sim.spaces.tube import Space, bundled_spaces
+from hintik.sim.world import PipeWorld, world_of
 
 F64 = torch.float64
 
@@ -264,7 +264,7 @@ def test_segment_triangle_distance_matches_coal() -> None:
 
 def test_segment_triangle_distance_is_the_composition_of_the_exact_distances() -> None:
     """Off a crossing, the component-wise kernel is the least of
-    hintik.geometry.segment_distance to the edges and point_triangle_distance of the
+    hintik.sim.geometry.segment_distance to the edges and point_triangle_distance of the
     ends (to 1e-14 m), on 20,000 pairs; the segments built through their triangle cross."""
     rng = np.random.default_rng(12)
     p0, p1, tri = (_t(x) for x in _pairs(rng, 20000))

@@ -1,4 +1,4 @@
-"""Tests of hintik.network against independent references (autograd, torch.linalg.pinv,
+"""Tests of hintik.robot.network against independent references (autograd, torch.linalg.pinv,
 closed-form planar kinematics) and of its batching, masking and failure handling."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ import pytest
 import torch
 
 from hintik.errors import ConfigError
-from hintik.linalg import damped_pinv_svd
-from hintik.network import HintNetwork, NetworkConfig
+from hintik.robot.linalg import damped_pinv_svd
+from hintik.robot.network import HintNetwork, NetworkConfig
 
 DT = torch.float64
 TH0 = torch.tensor([165.0, -153.0, -11.0], dtype=DT) * math.pi / 180  # section 5, 3-link
@@ -326,7 +326,7 @@ def test_damped_pinv_svd_closed_form_only_where_it_is_precise(dtype):
     row to the closed form (a division by det = 0)."""
     import numpy as np
 
-    from hintik.linalg import _by_svd
+    from hintik.robot.linalg import _by_svd
     rng = np.random.default_rng(4)
     B, n = 300, 3
     U = np.linalg.qr(rng.normal(size=(B, 2, 2)))[0]

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 import torch
 
-from hintik.arm import Arm
-from hintik.config import RunConfig
 from hintik.errors import ConfigError
-from hintik.loop import simulate
-from hintik.online import OnlineIK, measured_scan
-from hintik.space import Space
+from hintik.robot.arm import Arm
+from hintik.robot.config import RunConfig
+from hintik.robot.online import OnlineIK, measured_scan
+from hintik.sim.loop import simulate
+from hintik.sim.spaces.tube import Space
 
 START = np.radians([165.0, -153.0, -11.0])
 

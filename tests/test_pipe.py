@@ -22,16 +22,16 @@ from pipe_reference import free, inside_points, march, random_centerline
 import hintik
 from hintik.cli import main
 from hintik.errors import SpaceError
-from hintik.space import Space, bundled_spaces
-from hintik.spaces import pipe_geometry
-from hintik.spaces.pipe import Pipe, PipeBatch, pipe, pipe_from_turns, turns_centerline
-from hintik.spaces.pipe_geometry import (
+from hintik.sim.spaces import pipe_geometry
+from hintik.sim.spaces.pipe import Pipe, PipeBatch, pipe, pipe_from_turns, turns_centerline
+from hintik.sim.spaces.pipe_geometry import (
     cast_rays_pipe,
     pipe_clearance,
     pipe_frames,
     pipe_free,
     pipe_point_clearance,
 )
+from hintik.sim.spaces.tube import Space, bundled_spaces
 from hintik.sweeps.cache import _Cache
 
 T = torch.float64

@@ -16,16 +16,16 @@ import torch
 
 import hintik
 from hintik.errors import ConfigError, SpaceError
-from hintik.loop import RunConfig, simulate
-from hintik.metrics import swept_clearance
-from hintik.nearest import pipe_critical_point
-from hintik.planner import PlannerConfig, new_path, plan_segment, turn_axes
-from hintik.scenarios import START_POSES
-from hintik.sensor import SPATIAL_ELEVATION, ExploringSensor, SensorConfig
-from hintik.space import Space, tube
-from hintik.spaces.pipe import pipe
-from hintik.spaces.pipe_geometry import pipe_free, pipe_point_clearance
-from hintik.world import PipeWorld, world_of
+from hintik.robot.planner import PlannerConfig, new_path, plan_segment, turn_axes
+from hintik.sim.loop import RunConfig, simulate
+from hintik.sim.metrics import swept_clearance
+from hintik.sim.nearest import pipe_critical_point
+from hintik.sim.scenarios import START_POSES
+from hintik.sim.sensor import SPATIAL_ELEVATION, ExploringSensor, SensorConfig
+from hintik.sim.spaces.pipe import pipe
+from hintik.sim.spaces.pipe_geometry import pipe_free, pipe_point_clearance
+from hintik.sim.spaces.tube import Space, tube
+from hintik.sim.world import PipeWorld, world_of
 
 MOUTH = np.array([1.012069469601, 0.484183142358, 0.0])  # the suite tubes' mouth
 START = np.radians(START_POSES["planar3"])

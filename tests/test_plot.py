@@ -9,8 +9,6 @@ import numpy as np
 import pytest
 
 import hintik
-from hintik.example32 import Example32Result
-from hintik.metrics import EpisodeMetrics
 from hintik.plot import (
     _gaps,
     contact_point,
@@ -22,7 +20,9 @@ from hintik.plot import (
     plot_hints,
     wrap_deg,
 )
-from hintik.result import Episode
+from hintik.sim.example32 import Example32Result
+from hintik.sim.metrics import EpisodeMetrics
+from hintik.sim.result import Episode
 
 pytest.importorskip("matplotlib")
 

@@ -21,7 +21,6 @@ import pytest
 
 import hintik
 from hintik.errors import HintikError, OutputError, SpaceError
-from hintik.metrics import EpisodeMetrics
 from hintik.plot3d import (
     ARM_HTML,
     bulkhead_surface,
@@ -35,7 +34,8 @@ from hintik.plot3d import (
     wall_quads,
     write_html,
 )
-from hintik.result import Episode
+from hintik.sim.metrics import EpisodeMetrics
+from hintik.sim.result import Episode
 
 sys.path.insert(0, str(Path(__file__).parent))
 from headless import Browser, chromium  # noqa: E402

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hintik.errors import ConfigError
-from hintik.spaces.random_pipe import RandomPipeConfig, _segment_distance, random_pipe
+from hintik.sim.spaces.random_pipe import RandomPipeConfig, _segment_distance, random_pipe
 
 
 def _brute_distance(p0, p1, q0, q1, k=400):
@@ -112,8 +112,8 @@ def _pipe_contact(points: np.ndarray, p) -> bool:
 @pytest.mark.slow  # start poses by L-BFGS: about a minute on two cores
 def test_random_pipe_episodes_touch_nothing():
     import hintik
-    from hintik.loop import RunConfig, simulate
-    from hintik.spaces.random_pipe import random_pipe_episode
+    from hintik.sim.loop import RunConfig, simulate
+    from hintik.sim.spaces.random_pipe import random_pipe_episode
     arm = hintik.Arm("spatial7")
     eps = [random_pipe_episode(arm, seed=s) for s in range(3)]
     r = simulate(arm, [e[0] for e in eps], np.stack([e[1] for e in eps]),

@@ -1,4 +1,4 @@
-"""Random tubes (hintik.random_tubes): reproducible, valid, with the features they claim,
+"""Random tubes (hintik.sim.spaces.random_tube): reproducible, valid, with the features they claim,
 and a seeded sample of random episodes of the default controller with no contact."""
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ import pytest
 import torch
 from independent import segment_distance2
 
-from hintik.arm import Arm
-from hintik.loop import RunConfig, simulate
-from hintik.random_tubes import (
+from hintik.robot.arm import Arm
+from hintik.sim.loop import RunConfig, simulate
+from hintik.sim.spaces.random_tube import (
     RandomTubeConfig,
     random_episode,
     random_tube,

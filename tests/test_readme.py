@@ -95,8 +95,8 @@ def test_readme_runs_in_order(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
 
 def test_importing_the_loop_module_keeps_the_function() -> None:
     import hintik
-    import hintik.loop
+    import hintik.sim.loop
     import hintik.sweeps
 
-    assert callable(hintik.simulate) and hintik.simulate is hintik.loop.simulate
+    assert callable(hintik.simulate) and hintik.simulate is hintik.sim.loop.simulate
     assert hintik.sweep is hintik.sweeps.sweep

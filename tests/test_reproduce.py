@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from hintik import reproduce as rep
-from hintik.example32 import Example32Result
+from hintik.sim.example32 import Example32Result
 
 
 def _run(status: str, reason: str, collided: bool, depth: float, clr: float) -> dict[str, Any]:

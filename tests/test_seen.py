@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from hintik.seen import SeenMemory, point_link_d2
-from hintik.sensor import ExploringSensor, SensorConfig
+from hintik.robot.seen import SeenMemory, point_link_d2
+from hintik.sim.sensor import ExploringSensor, SensorConfig
 
 
 def _brute_d2(points: np.ndarray, joints: np.ndarray) -> np.ndarray:
@@ -202,7 +202,7 @@ def test_the_safety_settings_are_the_defaults_and_come_off_together():
     """Issue 12's measures are the defaults: the corridor at the cone margin, the scan
     memory, the survey all round, the located mouth; ``without_safety`` turns every one
     off and ``with_safety`` back on, keeping a survey the user chose."""
-    from hintik.config import RunConfig
+    from hintik.robot.config import RunConfig
     on = RunConfig()
     assert on.sensor.survey == pytest.approx(2 * math.pi)
     assert on.planner.corridor == on.cone_margin and on.scan_memory and on.locate_mouth
@@ -219,8 +219,8 @@ def test_the_safety_settings_are_the_defaults_and_come_off_together():
 
 def test_a_survey_of_another_batch_is_one_clear_error():
     import hintik
-    from hintik.config import RunConfig
     from hintik.errors import ConfigError
+    from hintik.robot.config import RunConfig
     arm = hintik.Arm("planar3")
     ik = hintik.OnlineIK(arm, RunConfig().with_safety())
     th = torch.tensor([[0.5, -0.5, 0.2]] * 2, dtype=torch.float64)
@@ -243,7 +243,7 @@ def _tube(mouth_x: float, half: float = 0.3) -> torch.Tensor:
 def test_mouth_arc_outside_is_where_the_rim_is(mouth_x):
     """From a start outside on the axis, the mouth is where the walls begin (to within
     the ray spacing at that range, 1 deg)."""
-    from hintik.online import mouth_arc
+    from hintik.robot.online import mouth_arc
     sens = ExploringSensor(SensorConfig(survey=2 * math.pi))
     o, R = torch.zeros(1, 3, dtype=torch.float64), torch.eye(3, dtype=torch.float64)[None]
     walls = _tube(mouth_x)
@@ -254,7 +254,7 @@ def test_mouth_arc_outside_is_where_the_rim_is(mouth_x):
 
 
 def test_mouth_arc_inside_is_the_start_and_without_walls_zero():
-    from hintik.online import mouth_arc
+    from hintik.robot.online import mouth_arc
     sens = ExploringSensor(SensorConfig(survey=2 * math.pi))
     o, R = torch.zeros(1, 3, dtype=torch.float64), torch.eye(3, dtype=torch.float64)[None]
     way = torch.tensor([[1.0, 0.0, 0.0]], dtype=torch.float64)
@@ -276,7 +276,7 @@ def test_open_sides_are_those_with_no_wall_beside_the_start(mouth_x, expect):
     before the mouth neither side has one (the first hit, the rim, lies farther ahead).
     One wall only: that side. A wall 1 m behind the start (beyond a diameter) is not
     beside it."""
-    from hintik.online import open_sides
+    from hintik.robot.online import open_sides
     sens = ExploringSensor(SensorConfig(survey=2 * math.pi))
     o, R = torch.zeros(1, 3, dtype=torch.float64), torch.eye(3, dtype=torch.float64)[None]
     d = torch.tensor([0.6], dtype=torch.float64)
@@ -303,10 +303,10 @@ def test_a_start_outside_aims_into_the_tube_not_beside_it():
     from dataclasses import replace
     from pathlib import Path
 
-    from hintik.arm import Arm
-    from hintik.config import RunConfig
-    from hintik.loop import simulate
-    from hintik.random_tubes import random_episode
+    from hintik.robot.arm import Arm
+    from hintik.robot.config import RunConfig
+    from hintik.sim.loop import simulate
+    from hintik.sim.spaces.random_tube import random_episode
     sys.path.insert(0, str(Path(__file__).parent))
     from independent import episode_clearance  # an evaluation of its own
     arm = Arm("planar5")
@@ -337,10 +337,10 @@ def test_a_start_outside_goes_in_where_the_cone_at_its_start_stopped_it():
     from dataclasses import replace
     from pathlib import Path
 
-    from hintik.arm import Arm
-    from hintik.config import RunConfig
-    from hintik.loop import simulate
-    from hintik.random_tubes import random_episode
+    from hintik.robot.arm import Arm
+    from hintik.robot.config import RunConfig
+    from hintik.sim.loop import simulate
+    from hintik.sim.spaces.random_tube import random_episode
     sys.path.insert(0, str(Path(__file__).parent))
     from independent import episode_clearance  # an evaluation of its own
     arm = Arm("planar4")
@@ -359,10 +359,10 @@ def test_without_a_survey_the_mouth_stays_at_the_paths_start():
     first hits beside an inside start lie ahead of it, not at a mouth."""
     from dataclasses import replace
 
-    from hintik.arm import Arm
-    from hintik.config import RunConfig
-    from hintik.loop import simulate
-    from hintik.random_tubes import random_episode
+    from hintik.robot.arm import Arm
+    from hintik.robot.config import RunConfig
+    from hintik.sim.loop import simulate
+    from hintik.sim.spaces.random_tube import random_episode
     arm = Arm("planar4")
     sp, th = random_episode(arm, None, np.random.default_rng([1, 23]))
     base = RunConfig(max_steps=60)
@@ -378,12 +378,12 @@ def test_aim_changes_the_first_segment_of_no_bundled_start():
     the paper's scenarios and the 3-D suite run as without it."""
     from dataclasses import replace
 
-    from hintik.arm import Arm
-    from hintik.config import RunConfig
-    from hintik.online import OnlineIK
-    from hintik.scenarios import PAPER_SCENARIOS, suite
-    from hintik.space import Space, bundled_spaces
-    from hintik.world import world_of
+    from hintik.robot.arm import Arm
+    from hintik.robot.config import RunConfig
+    from hintik.robot.online import OnlineIK
+    from hintik.sim.scenarios import PAPER_SCENARIOS, suite
+    from hintik.sim.spaces.tube import Space, bundled_spaces
+    from hintik.sim.world import world_of
 
     starts: dict[str, list[tuple[object, object]]] = {}
     for sc in [*suite(), *PAPER_SCENARIOS.values()]:

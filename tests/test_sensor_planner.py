@@ -15,11 +15,9 @@ import numpy as np
 import pytest
 import torch
 
-from hintik.arm import Arm
 from hintik.errors import PoseError
-from hintik.loop import RunConfig, simulate
-from hintik.metrics import clearance, swept_clearance
-from hintik.planner import (
+from hintik.robot.arm import Arm
+from hintik.robot.planner import (
     PlannerConfig,
     append_segment,
     max_turn,
@@ -28,9 +26,11 @@ from hintik.planner import (
     psi_max,
     signed_angle,
 )
-from hintik.scenarios import START_POSES
-from hintik.sensor import ExploringSensor, Heading, SensorConfig, scan_directions
-from hintik.space import Space, SpaceBatch, tube, turtle_centerline
+from hintik.sim.loop import RunConfig, simulate
+from hintik.sim.metrics import clearance, swept_clearance
+from hintik.sim.scenarios import START_POSES
+from hintik.sim.sensor import ExploringSensor, Heading, SensorConfig, scan_directions
+from hintik.sim.spaces.tube import Space, SpaceBatch, tube, turtle_centerline
 
 T = torch.float64
 

@@ -1,7 +1,7 @@
 """The bundled snake arm and the spatial arms' suggested start poses in the bundled pipes.
 
 The snake's kinematics are compared with pinocchio's (its own URDF parser): every frame's
-pose and every frame's positional Jacobian (against :func:`hintik.hints.frame_jacobians`
+pose and every frame's positional Jacobian (against :func:`hintik.robot.hints.frame_jacobians`
 too). The start poses are checked with the pipe's clearance kernel and the bulkhead plane
 computed here from the centerline.
 """
@@ -16,14 +16,14 @@ import pytest
 import torch
 
 from hintik import Arm, Space
-from hintik.arm import bundled_robots, resolve_robot
 from hintik.cli import main
 from hintik.errors import PoseError
-from hintik.hints import frame_jacobians
-from hintik.space import bundled_spaces
-from hintik.spaces.pipe import pipe
-from hintik.spaces.pipe_geometry import pipe_clearance
-from hintik.spaces.start_pose import check_start_pose, pipe_start_pose
+from hintik.robot.arm import bundled_robots, resolve_robot
+from hintik.robot.hints import frame_jacobians
+from hintik.sim.spaces.pipe import pipe
+from hintik.sim.spaces.pipe_geometry import pipe_clearance
+from hintik.sim.spaces.start_pose import check_start_pose, pipe_start_pose
+from hintik.sim.spaces.tube import bundled_spaces
 
 T = torch.float64
 

@@ -1,4 +1,4 @@
-"""Tests of hintik.space: the tube builder against its geometric definition, the
+"""Tests of hintik.sim.spaces.tube: the tube builder against its geometric definition, the
 JSON format, its validation, depth along the axis and the padded batch.
 
 References: numpy point-to-segment distances written here, hand-computed depths.
@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 import torch
 
-from hintik.arm import Arm
 from hintik.errors import SpaceError
-from hintik.geometry import cast_rays
-from hintik.space import Space, SpaceBatch, bundled_spaces, tube, turtle_centerline
+from hintik.robot.arm import Arm
+from hintik.sim.geometry import cast_rays
+from hintik.sim.spaces.tube import Space, SpaceBatch, bundled_spaces, tube, turtle_centerline
 
 
 # ---------------------------------------------------------------- references

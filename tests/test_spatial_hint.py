@@ -1,8 +1,8 @@
-"""The ``path3d`` hint (hintik.hints.spatial): follow-the-leader for spatial chains.
+"""The ``path3d`` hint (hintik.robot.hints.spatial): follow-the-leader for spatial chains.
 
 References: the frame Jacobians against torch.autograd through the forward kinematics
 (and central differences); the follow-the-leader targets against a brute-force search
-on a densely sampled path; distances to the path from :func:`hintik.planner.project`
+on a densely sampled path; distances to the path from :func:`hintik.robot.planner.project`
 (the planar hint's tested projection), with the hint driving the arm alone (each call's
 theta_h becomes the next theta, as if the controller followed it exactly) while p_d
 advances along straight, bent (in-plane, out-of-plane), random and the bundled pipes'
@@ -19,13 +19,13 @@ import pytest
 import torch
 
 from hintik import Arm, Space
-from hintik.arm import resolve_robot
 from hintik.errors import ConfigError
-from hintik.hints import HINTS, HintContext, inside_from_arc, make_hint
-from hintik.hints.spatial import SpatialPathHint, frame_jacobians, frame_targets
-from hintik.planner import Path, Segments, new_path, project
-from hintik.space import bundled_spaces
-from hintik.spaces.pipe import turns_centerline
+from hintik.robot.arm import resolve_robot
+from hintik.robot.hints import HINTS, HintContext, inside_from_arc, make_hint
+from hintik.robot.hints.spatial import SpatialPathHint, frame_jacobians, frame_targets
+from hintik.robot.planner import Path, Segments, new_path, project
+from hintik.sim.spaces.pipe import turns_centerline
+from hintik.sim.spaces.tube import bundled_spaces
 
 T = torch.float64
 MOUTH = (0.6, 0.0, 0.6)

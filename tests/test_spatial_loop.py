@@ -13,8 +13,8 @@ import pytest
 
 import hintik
 from hintik.errors import ConfigError
-from hintik.loop import RunConfig, simulate
-from hintik.space import Space, bundled_spaces
+from hintik.sim.loop import RunConfig, simulate
+from hintik.sim.spaces.tube import Space, bundled_spaces
 
 PIPES = [n for n in bundled_spaces() if n.startswith("pipe_")]
 

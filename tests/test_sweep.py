@@ -25,7 +25,7 @@ pq = pytest.importorskip("pyarrow.parquet")
 
 import hintik  # noqa: E402
 from hintik.errors import ConfigError, OutputError  # noqa: E402
-from hintik.random_tubes import random_episode  # noqa: E402
+from hintik.sim.spaces.random_tube import random_episode  # noqa: E402
 from hintik.sweeps import (  # noqa: E402
     BatchSpec,
     expand,
@@ -348,7 +348,7 @@ def test_ray_backend_local_two_cpus(tmp_path: Path) -> None:
 
 # ---------------------------------------------------------------- spaces, API, docs
 def test_space_files_and_bundled_spaces(tmp_path: Path) -> None:
-    from hintik.space import Space
+    from hintik.sim.spaces.tube import Space
 
     Space.load("planar3-bend30L").save(tmp_path / "mine.json")
     cfg = _write(
@@ -414,7 +414,7 @@ def test_random_tube_sampler_draws_random_episodes_and_runs_them_as_simulate_doe
 def test_random_tube_sampler_draws_random_pipes_for_a_spatial_robot() -> None:
     """For a spatial robot ``tube.random_seed`` draws a random 3-D pipe and its start
     pose (``random_pipe_episode(arm, seed)``'s)."""
-    from hintik.spaces.random_pipe import random_pipe_episode
+    from hintik.sim.spaces.random_pipe import random_pipe_episode
     spec = parse_sweep({
         "sweep": {"samples": 1, "sample_seed": 2},
         "fixed": {"robot": "spatial7", "controller": "hint-pinv", "run": {"max_steps": 5}},

@@ -23,7 +23,7 @@ import hintik
 from hintik import Arm
 from hintik.cli import main
 from hintik.errors import RobotError
-from hintik.sensor import SensorConfig
+from hintik.sim.sensor import SensorConfig
 
 pin = pytest.importorskip("pinocchio")
 

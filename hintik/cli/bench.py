@@ -8,15 +8,15 @@ import json
 import numpy as np
 import torch
 
-from hintik.arm import Arm
 from hintik.cli.common import option_help, suggested_theta0, theta0, with_flags
-from hintik.controllers import CONTROLLERS
 from hintik.errors import ConfigError
-from hintik.hints import HINTS
-from hintik.loop import RunConfig
 from hintik.machine import check_device
-from hintik.planner import PLANNERS, PlannerConfig
-from hintik.space import Space
+from hintik.robot.arm import Arm
+from hintik.robot.controllers import CONTROLLERS
+from hintik.robot.hints import HINTS
+from hintik.robot.planner import PLANNERS, PlannerConfig
+from hintik.sim.loop import RunConfig
+from hintik.sim.spaces.tube import Space
 from hintik.timing import DTYPES, BenchResult, bench
 
 __all__ = ["add_parser"]

@@ -16,9 +16,9 @@ from typing import NoReturn, TypeVar
 
 import torch
 
-from hintik.arm import Arm
 from hintik.errors import ConfigError, HintikError, PoseError, UnknownNameError, one_line
-from hintik.space import AnySpace
+from hintik.robot.arm import Arm
+from hintik.sim.spaces.tube import AnySpace
 
 __all__ = ["Parser", "theta0", "suggested_theta0", "option_help", "dispatch", "with_flags",
            "NAME_FLAGS"]

@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 
-from hintik.arm import bundled_robots
-from hintik.controllers import CONTROLLERS
-from hintik.hints import HINTS, make_hint
-from hintik.space import Space, bundled_spaces
+from hintik.robot.arm import bundled_robots
+from hintik.robot.controllers import CONTROLLERS
+from hintik.robot.hints import HINTS, make_hint
+from hintik.sim.spaces.tube import Space, bundled_spaces
 
 __all__ = ["add_parser"]
 

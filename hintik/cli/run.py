@@ -11,20 +11,20 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hintik import loop
-from hintik.arm import Arm
 from hintik.cli.common import option_help, suggested_theta0, theta0, with_flags
-from hintik.controllers import CONTROLLERS, make_controller
 from hintik.errors import OutputError, PoseError, short_list
-from hintik.geometry import segment_distance
-from hintik.hints import HINTS, make_hint
 from hintik.machine import check_device
-from hintik.planner import PLANNERS, PlannerConfig
 from hintik.plot import check_image_type, plot_episode, plot_hints
 from hintik.plot3d import html_available, plot_episode_3d, write_html
-from hintik.sensor import SensorConfig
-from hintik.space import AnySpace, Space
-from hintik.world import world_of
+from hintik.robot.arm import Arm
+from hintik.robot.controllers import CONTROLLERS, make_controller
+from hintik.robot.hints import HINTS, make_hint
+from hintik.robot.planner import PLANNERS, PlannerConfig
+from hintik.sim import loop
+from hintik.sim.geometry import segment_distance
+from hintik.sim.sensor import SensorConfig
+from hintik.sim.spaces.tube import AnySpace, Space
+from hintik.sim.world import world_of
 
 __all__ = ["add_parser"]
 
@@ -203,7 +203,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
     plot = _writable(a.plot, "--plot")
     hints_plot = _writable(a.plot_hints, "--plot-hints")
     html = _writable(a.html, "--html")
-    # looked up at the call, so that a test can replace hintik.loop.simulate
+    # looked up at the call, so that a test can replace hintik.sim.loop.simulate
     r = loop.simulate(arm, space, np.asarray(th), cfg, device=a.device)
     ep = r.episode(0)
     if out is not None:

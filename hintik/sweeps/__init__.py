@@ -14,7 +14,7 @@ Every episode gets an ``episode_id``: a hash of its full, normalised parameter
 set (defaults filled in, settings that do not apply blanked), so the same file
 gives the same ids and a resumed sweep knows what is done. Episodes that share
 everything but their space, start pose, seed, eta and alpha form a *group* and run
-as one batched :func:`hintik.loop.simulate` call (split into batches of at most
+as one batched :func:`hintik.sim.loop.simulate` call (split into batches of at most
 ``batch_size``); a finished episode stays in its batch, masked, while the rest go
 on. Each finished batch is written at once as ``DIR/chunks/part-XXXX.parquet``
 (temp file, fsync, ``os.replace``), and ``DIR/results.parquet`` is consolidated

@@ -1,5 +1,5 @@
 """Grouping episodes into batches (:class:`BatchSpec`, :func:`plan`): a batch's space
-per episode, and the :class:`hintik.loop.RunConfig` its episodes share."""
+per episode, and the :class:`hintik.sim.loop.RunConfig` its episodes share."""
 
 from __future__ import annotations
 
@@ -8,13 +8,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from hintik.controllers import make_controller
 from hintik.errors import ConfigError, HintikError
-from hintik.hints import make_hint
-from hintik.loop import RunConfig
-from hintik.planner import PlannerConfig
-from hintik.sensor import SensorConfig
-from hintik.space import tube, turtle_centerline
+from hintik.robot.controllers import make_controller
+from hintik.robot.hints import make_hint
+from hintik.robot.planner import PlannerConfig
+from hintik.sim.loop import RunConfig
+from hintik.sim.sensor import SensorConfig
+from hintik.sim.spaces.tube import tube, turtle_centerline
 from hintik.sweeps.cache import _Cache
 from hintik.sweeps.expansion import EpisodeSpec, expand
 from hintik.sweeps.spec import SweepSpec
@@ -31,7 +31,7 @@ class BatchSpec:
         robot: the robot's label (its ``robot`` parameter).
         robot_source: bundled name or URDF bytes (a worker elsewhere needs no files).
         episodes: the batch's episodes.
-        spaces: one :class:`hintik.space.Space` per episode.
+        spaces: one :class:`hintik.sim.spaces.tube.Space` per episode.
     """
 
     group_id: str

@@ -9,11 +9,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from hintik.arm import Arm, bundled_robots
 from hintik.errors import ConfigError
-from hintik.random_tubes import random_episode
-from hintik.space import Space
-from hintik.spaces.random_pipe import random_pipe_episode
+from hintik.robot.arm import Arm, bundled_robots
+from hintik.sim.spaces.random_pipe import random_pipe_episode
+from hintik.sim.spaces.random_tube import random_episode
+from hintik.sim.spaces.tube import Space
 
 __all__: list[str] = []
 
@@ -54,9 +54,10 @@ class _Cache:
         return self.mouths[key]
 
     def random_episode(self, robot: str, seed: int) -> tuple[Any, np.ndarray]:
-        """The random tube and start pose [deg] of :func:`~hintik.random_tubes.random_episode`
-        for a planar ``robot`` from ``seed`` (the tube named ``random-<seed>``), or for a
-        spatial one the random pipe of :func:`~hintik.spaces.random_pipe.random_pipe_episode`."""
+        """The random tube and start pose [deg] of
+        :func:`~hintik.sim.spaces.random_tube.random_episode` for a planar ``robot`` from
+        ``seed`` (the tube named ``random-<seed>``), or for a spatial one the random pipe of
+        :func:`~hintik.sim.spaces.random_pipe.random_pipe_episode`."""
         key = (robot, int(seed))
         if key not in self.randoms:
             arm = self.arm(robot)

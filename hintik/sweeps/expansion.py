@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from hintik.controllers import CONTROLLERS
-from hintik.controllers.hint_nn import HintNN
 from hintik.errors import ConfigError, HintikError, UnknownNameError
-from hintik.hints import HINTS, make_hint
-from hintik.network import NetworkConfig
-from hintik.scenarios import START_POSES
+from hintik.robot.controllers import CONTROLLERS
+from hintik.robot.controllers.hint_nn import HintNN
+from hintik.robot.hints import HINTS, make_hint
+from hintik.robot.network import NetworkConfig
+from hintik.sim.scenarios import START_POSES
 from hintik.sweeps.cache import _Cache
 from hintik.sweeps.params import _NETWORK_KEYS, _TUBE_KEYS, PARAMS, PER_EPISODE
 from hintik.sweeps.spec import SweepSpec

@@ -9,9 +9,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from hintik.errors import ConfigError
-from hintik.loop import RunConfig
-from hintik.planner import PlannerConfig
-from hintik.sensor import SensorConfig
+from hintik.robot.planner import PlannerConfig
+from hintik.sim.loop import RunConfig
+from hintik.sim.sensor import SensorConfig
 
 __all__ = ["Param", "PARAMS", "PER_EPISODE"]
 
@@ -60,8 +60,8 @@ def _defaults() -> tuple[Param, ...]:
           per_episode=True),
         P("tube.capped", "bool", False, "close the far end (a dead end)", per_episode=True),
         P("tube.random_seed", "int", None,
-          "a random tube (hintik.random_tubes.random_episode) drawn for the robot from this "
-          "seed, and its start pose unless theta0_deg is given; replaces the other tube.*",
+          "a random tube (hintik.random_episode) drawn for the robot from this seed,"
+          " and its start pose unless theta0_deg is given; replaces the other tube.*",
           "nonneg", per_episode=True),
         P("tube.moves", "moves", None,
           "turtle moves [[turn_deg, length_m], ...] replacing straight/bend_deg/length",

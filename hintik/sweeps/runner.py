@@ -1,4 +1,4 @@
-"""Running one batch (:func:`run_batch`): one batched :func:`hintik.loop.simulate` call
+"""Running one batch (:func:`run_batch`): one batched :func:`hintik.sim.loop.simulate` call
 -> one row of parameters and metrics per episode."""
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from hintik.arm import Arm
-from hintik.loop import simulate
+from hintik.robot.arm import Arm
+from hintik.sim.loop import simulate
+from hintik.sim.world import world_of
 from hintik.sweeps.batches import BatchSpec, _run_config
 from hintik.sweeps.cache import _Cache
 from hintik.sweeps.expansion import EpisodeSpec
-from hintik.world import world_of
 
 __all__ = ["BatchResult", "run_batch", "INVALID_START"]
 
@@ -83,7 +83,7 @@ def run_batch(
     on_step: Callable[[int], None] | None = None,
     cache: _Cache | None = None,
 ) -> BatchResult:
-    """Run one batch as one :func:`hintik.loop.simulate` call.
+    """Run one batch as one :func:`hintik.sim.loop.simulate` call.
 
     Episodes whose start pose already touches their space are not simulated: their
     row has status ``invalid_start``.
@@ -92,7 +92,7 @@ def run_batch(
         batch: the batch.
         device: torch device of the rollout.
         threads: torch threads while it runs (``None``: leave as is).
-        keep_rollout: return the :class:`hintik.loop.Rollout` (tests).
+        keep_rollout: return the :class:`hintik.sim.loop.Rollout` (tests).
         on_step: called after every control step with the step index.
     """
     t0 = time.perf_counter()

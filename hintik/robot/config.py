@@ -1,0 +1,138 @@
+"""Settings of an episode (or a batch of them): :class:`RunConfig`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from hintik.errors import ConfigError
+from hintik.robot.planner import PlannerConfig
+from hintik.robot.scan import SensorConfig
+
+__all__ = ["RunConfig"]
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Settings of an episode (or a batch of them).
+
+    Attributes:
+        controller: registry name (``hintik.robot.controllers.CONTROLLERS``).
+        controller_options: keyword options of the controller.
+        hint: hint generator name (``hintik.robot.hints.HINTS``); used by hint controllers.
+        hint_options: keyword options of the hint generator.
+        sensor, planner: their settings.
+        max_steps: control steps at most (entrance included).
+        entrance: reconfigure toward the hint, holding the end-effector, before going in.
+        entrance_tol: [rad] the entrance ends when max |theta_h - theta| is below this.
+        entrance_steps: the entrance ends after this many steps at most.
+        max_joint_step: [rad] the guard's limit on one joint step.
+        tracking_tol: [m] the guard's limit on |p_d - p| after a step.
+        cone_margin: fraction of d_r / 2 an inside link may stray from the path (guard).
+        hysteresis: [m] of the inside/outside decision (r of the paper).
+        scan_memory: the guard also keeps every link one ray spacing (``sensor.max_range
+            * sensor.step``) from the wall points of the robot's recent scans
+            (``clearance``; hint controllers, with the cone). On by default (issue 12),
+            with the planner's corridor; :meth:`without_safety` turns both off.
+        locate_mouth: the cone and the opening start where the first scan and the survey
+            put the mouth (:func:`hintik.robot.online.mouth_arc`: the nearest wall hit ahead
+            within a diameter of the way in), not at the path's start: from a start
+            outside, the links may swing in front of the mouth (free space the scans saw;
+            the scan memory keeps them off its walls). It needs the start's survey
+            (``sensor.survey``): without one the mouth stays at the path's start, since
+            the forward scan alone cannot tell a start inside from one outside. On by
+            default (issue 12); :meth:`without_safety` turns it off.
+        guard: apply the guard (``tracking``, ``joint_step``, ``joint_limit``, ``cone``);
+            ``False`` runs a controller as it is, ended only by reach, divergence,
+            collision or the step limit: how the paper's variants are measured.
+        seed: seed of the controller's initial weights and the sensor noise.
+        eval_block: the simulator certifies the motions against the walls every
+            ``eval_block`` control steps, all of them at once (the robot side never sees
+            the walls, so nothing it does depends on when): an episode is cut exactly at
+            its first contact, as with 1, the step-by-step check. ``None`` (the default):
+            16 for a batch of fewer than 256 episodes (a step of one episode costs about a
+            tenth less), 1 for larger ones (where it gains nothing: docs/speed.md).
+        backoff: where the guard refuses a step, the step is tried again with its
+            self-motion (the part in the Jacobian's null space: the hint's
+            reconfiguration) halved, up to this many times, before the episode stops
+            (:func:`hintik.robot.online.backoff`); 0: it stops at once. On by default
+            (issue 12); :meth:`without_safety` sets 0.
+    """
+
+    controller: str = "hint-nn"
+    controller_options: dict[str, Any] = field(default_factory=dict)
+    hint: str = "path"
+    hint_options: dict[str, Any] = field(default_factory=dict)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    max_steps: int = 2000
+    entrance: bool = True
+    entrance_tol: float = 1e-3
+    entrance_steps: int = 400
+    max_joint_step: float = math.radians(2.0)
+    tracking_tol: float = 1e-3
+    cone_margin: float = 0.9
+    hysteresis: float = 0.01
+    guard: bool = True
+    seed: int = 0
+    scan_memory: bool = True
+    locate_mouth: bool = True
+    eval_block: int | None = None
+    backoff: int = 3
+
+    def __post_init__(self) -> None:
+        if self.eval_block is not None and not (
+                isinstance(self.eval_block, int) and self.eval_block >= 1):
+            raise ConfigError(f"eval_block must be an integer >= 1 or None, got "
+                              f"{self.eval_block!r}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not (
+            0 <= self.seed < 2**63
+        ):
+            raise ConfigError(f"seed must be an integer in [0, 2**63), got {self.seed!r}")
+        if not isinstance(self.backoff, int) or isinstance(self.backoff, bool) or not (
+                0 <= self.backoff <= 30):
+            raise ConfigError(f"backoff must be an integer in [0, 30], got {self.backoff!r}")
+        if self.max_steps < 1:
+            raise ConfigError(f"max_steps must be >= 1, got {self.max_steps}")
+        for name in ("max_joint_step", "tracking_tol", "cone_margin"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"{name} must be a finite positive number, got {v!r}")
+
+    def with_safety(self) -> RunConfig:
+        """These settings with the safety measures of issue 12 on (the defaults have them;
+        this turns them on in settings made without them; ``docs/safety.md``): the
+        planner's corridor check
+        (``planner.corridor = cone_margin``: a segment the latest scan shows blocked within
+        the corridor the links need is shortened or a ``dead_end``, a turn sharper than the
+        longest link can follow is a ``sharp_turn``) and the scan memory (the guard keeps
+        every link off the wall points the recent scans hit: ``clearance``), with a survey
+        all round at the start (``sensor.survey = 2 pi``: the walls beside and behind
+        where the arm starts, the mouth's when it starts inside, are in that memory all
+        episode long), the guard's backoff (``backoff``: a refused step is tried again
+        with its self-motion halved before the episode stops) and the first heading along
+        the start's aim (``planner.aim``), and the ``path`` hint's error in its links' angles
+        (its default ``metric``, where :meth:`without_safety` set ``"joint"``)."""
+        survey = self.sensor.survey if self.sensor.survey is not None else 2 * math.pi
+        hint_options = ({k: v for k, v in self.hint_options.items() if k != "metric"}
+                        if self.hint == "path" else self.hint_options)
+        return replace(self, planner=replace(self.planner, corridor=self.cone_margin, aim=True),
+                       hint_options=hint_options,
+                       sensor=replace(self.sensor, survey=survey), scan_memory=True,
+                       locate_mouth=True, backoff=self.backoff or RunConfig.backoff)
+
+    def without_safety(self) -> RunConfig:
+        """These settings without the safety measures of issue 12: no corridor check
+        (``planner.corridor = None``), no scan memory, no survey, the cone from the path's
+        start, no backoff, the bisector's first heading, and the ``path`` hint's error in
+        joint space (``metric="joint"``). hintik's defaults before issue 12 (and the
+        paper's, where its guard has a cone at all): for comparisons
+        (``benchmarks/safety.py --before``); it collides in random tubes
+        (``docs/safety.md``)."""
+        hint_options = ({**self.hint_options, "metric": "joint"} if self.hint == "path"
+                        else self.hint_options)
+        return replace(self, planner=replace(self.planner, corridor=None, aim=False),
+                       hint_options=hint_options,
+                       sensor=replace(self.sensor, survey=None), scan_memory=False,
+                       locate_mouth=False, backoff=0)

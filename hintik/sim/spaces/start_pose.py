@@ -1,0 +1,180 @@
+"""Suggested start poses for a spatial arm in front of a round pipe (issue 14).
+
+The pose puts the arm on its side of the bulkhead, clear of the bulkhead and of the
+opening's rim, with its end-effector ``standoff`` before the mouth on the pipe's axis
+and its sensor axis (the end link's x axis by default) pointing into the pipe. It is
+found by minimising a smooth penalty from several seeded random guesses with L-BFGS
+(joint limits by construction: ``theta = mid + half * tanh(phi)``) and checked with
+the pipe's own clearance (:func:`~hintik.sim.spaces.pipe_geometry.pipe_clearance`)
+afterwards; :func:`pipe_start_pose` raises :class:`~hintik.errors.PoseError` when no
+guess gives a pose that passes.
+
+``scripts/pipe_start_poses.py`` writes these poses into the bundled pipes' files
+(``start_poses``, [deg]).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from hintik.errors import PoseError
+from hintik.robot.arm import Arm
+from hintik.sim.spaces.pipe import Pipe
+from hintik.sim.spaces.pipe_geometry import pipe_clearance, pipe_point_clearance
+
+__all__ = ["StartPoseCheck", "check_start_pose", "pipe_start_pose"]
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+@dataclass(frozen=True)
+class StartPoseCheck:
+    """How a start pose sits in front of a pipe.
+
+    Attributes:
+        behind: [m] the least distance of any frame origin but the end link's behind
+            the bulkhead plane (positive: on the arm's side).
+        clearance: [m] the arm's certified clearance from the pipe's walls
+            (:func:`~hintik.sim.spaces.pipe_geometry.pipe_clearance`; the bulkhead and rim).
+        ee_error: [m] the end-effector's distance from ``mouth - standoff * axis``.
+        heading_error: [rad] the angle between the sensor axis and the pipe's axis.
+        within_limits: every joint within its limits.
+        self_distance: [m] the least distance between non-adjacent links (sampled).
+    """
+
+    behind: float
+    clearance: float
+    ee_error: float
+    heading_error: float
+    within_limits: bool
+    self_distance: float
+
+
+def _samples(points: torch.Tensor, k: int) -> torch.Tensor:
+    """``(B, F, 3)`` -> ``(B, F - 1, k, 3)`` points along every segment."""
+    s = torch.linspace(0.0, 1.0, k, dtype=points.dtype, device=points.device)[:, None]
+    a, b = points[:, :-1, None], points[:, 1:, None]
+    return a + s * (b - a)
+
+
+def _distinct(arm: Arm) -> list[int]:
+    """The frames with an origin of their own (after a non-zero segment), root first."""
+    seg = arm.segment_lengths
+    return [0] + [f for f in range(1, arm.n_frames) if seg[f - 1] > 1e-12]
+
+
+def _self_distance(points: torch.Tensor, k: int = 6) -> torch.Tensor:
+    """``(B,)`` [m] the least distance between sampled points of non-adjacent segments."""
+    x = _samples(points, k)  # (B, S, k, 3)
+    S = x.shape[1]
+    if S < 3:
+        return torch.full(points.shape[:1], math.inf, dtype=points.dtype)
+    d = torch.cdist(x.flatten(1, 2), x.flatten(1, 2))  # (B, S k, S k)
+    seg = torch.arange(S).repeat_interleave(k)
+    far = (seg[:, None] - seg[None, :]).abs() >= 2
+    return torch.where(far, d, math.inf).flatten(1).amin(-1)
+
+
+def _geometry(arm: Arm, theta: torch.Tensor, pipe: Pipe, axis: int
+              ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Distinct frame origins ``(B, K, 3)``, the signed distances of the frames past the
+    bulkhead ``(B, K)`` and the sensor axis ``(B, 3)`` at ``theta``."""
+    T = arm.transforms(theta)
+    pts = T[:, _distinct(arm), :3, 3]
+    mouth = torch.as_tensor(pipe.mouth, dtype=theta.dtype)
+    u = torch.as_tensor(pipe.axis, dtype=theta.dtype)
+    return pts, (pts - mouth) @ u, T[:, -1, :3, axis]
+
+
+def _penalty(arm: Arm, theta: torch.Tensor, pipe: Pipe, axis: int, standoff: float,
+             margin: float) -> torch.Tensor:
+    """``(B,)`` the smooth cost a start pose minimises (zero at a pose that fits)."""
+    dt = theta.dtype
+    pts, s, heading = _geometry(arm, theta, pipe, axis)
+    mouth = torch.as_tensor(pipe.mouth, dtype=dt)
+    u = torch.as_tensor(pipe.axis, dtype=dt)
+    ee = ((pts[:, -1] - (mouth - standoff * u)) ** 2).sum(-1)
+    head = ((heading - u) ** 2).sum(-1)
+    behind = torch.relu(s[:, :-1] + margin).pow(2).sum(-1)
+    c = torch.as_tensor(pipe.centerline, dtype=dt)[None].expand(len(theta), -1, -1)
+    x = _samples(pts, 5).flatten(1, 2)
+    wall = torch.relu(margin - pipe_point_clearance(x, c, None, pipe.radius)).pow(2).sum(-1)
+    own = torch.relu(margin - _self_distance(pts)).pow(2)
+    return 100 * ee + head + 10 * behind + 10 * wall + 10 * own + 1e-4 * (theta ** 2).sum(-1)
+
+
+def check_start_pose(arm: Arm, pipe: Pipe, theta: torch.Tensor, *, sensor_axis: str = "x",
+                     standoff: float = 0.03) -> StartPoseCheck:
+    """Measure a start pose ``theta`` ``(n,)`` [rad] in front of ``pipe``."""
+    th = torch.as_tensor(theta, dtype=torch.float64).reshape(1, -1)
+    pts, s, heading = _geometry(arm, th, pipe, _AXES[sensor_axis])
+    u = torch.as_tensor(pipe.axis, dtype=torch.float64)
+    mouth = torch.as_tensor(pipe.mouth, dtype=torch.float64)
+    c = torch.as_tensor(pipe.centerline, dtype=torch.float64)[None]
+    lo, hi = arm.limits()
+    return StartPoseCheck(
+        behind=float(-s[0, :-1].max()),
+        clearance=float(pipe_clearance(arm.fk(th), c, None, pipe.radius)[0]),
+        ee_error=float(torch.linalg.vector_norm(pts[0, -1] - (mouth - standoff * u))),
+        heading_error=float(torch.arccos(torch.clamp(heading[0] @ u, -1.0, 1.0))),
+        within_limits=bool(((th[0] >= lo) & (th[0] <= hi)).all()),
+        self_distance=float(_self_distance(pts)[0]),
+    )
+
+
+def _fits(check: StartPoseCheck, margin: float) -> bool:
+    return (check.within_limits and check.behind >= margin / 2
+            and check.clearance >= margin / 2 and check.ee_error <= 1e-3
+            and check.heading_error <= math.radians(1.0) and check.self_distance >= margin / 2)
+
+
+def pipe_start_pose(arm: Arm, pipe: Pipe, *, sensor_axis: str = "x", standoff: float = 0.03,
+                    margin: float = 0.05, guesses: int = 12, seed: int = 0,
+                    max_iter: int = 400) -> np.ndarray:
+    """A start pose [deg] ``(n,)`` for ``arm`` in front of ``pipe`` (module docstring).
+
+    Args:
+        sensor_axis: the end link's axis that must point into the pipe (``x``, ``y``, ``z``).
+        standoff: [m] the end-effector's distance before the mouth, on the axis.
+        margin: [m] the clearance wanted from the bulkhead, the rim and between links;
+            a pose is accepted with half of it.
+        guesses, seed, max_iter: the random starts and L-BFGS's iterations (per run;
+            two runs).
+
+    Raises:
+        PoseError: no guess fits (the arm cannot reach, or not clear of the walls).
+    """
+    if sensor_axis not in _AXES:
+        raise PoseError(f"pipe_start_pose: sensor_axis must be x, y or z, got {sensor_axis!r}")
+    lo, hi = arm.limits()
+    lo = torch.where(torch.isfinite(lo), lo, torch.full_like(lo, -math.pi))
+    hi = torch.where(torch.isfinite(hi), hi, torch.full_like(hi, math.pi))
+    mid, half = (hi + lo) / 2, (hi - lo) / 2 * (1 - 1e-9)
+    gen = torch.Generator().manual_seed(seed)
+    phi = (0.5 * torch.randn(guesses, arm.dof, generator=gen, dtype=torch.float64))
+    phi.requires_grad_(True)
+    opt = torch.optim.LBFGS([phi], max_iter=max_iter, line_search_fn="strong_wolfe",
+                            tolerance_grad=1e-12, tolerance_change=1e-15)
+    axis = _AXES[sensor_axis]
+
+    def closure() -> torch.Tensor:
+        opt.zero_grad()
+        cost = _penalty(arm, mid + half * torch.tanh(phi), pipe, axis, standoff, margin).sum()
+        cost.backward()
+        return cost
+
+    for _ in range(2):  # a second run from the first's end: L-BFGS restarts its history
+        opt.step(closure)
+    with torch.no_grad():
+        theta = mid + half * torch.tanh(phi)
+        cost = _penalty(arm, theta, pipe, axis, standoff, margin)
+    for k in torch.argsort(cost).tolist():
+        check = check_start_pose(arm, pipe, theta[k], sensor_axis=sensor_axis, standoff=standoff)
+        if _fits(check, margin):
+            return np.degrees(theta[k].numpy())
+    raise PoseError(f"pipe_start_pose: no clear start pose of {arm.name} found in front of "
+                    f"pipe {pipe.name!r} ({guesses} guesses)")
