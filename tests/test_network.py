@@ -80,6 +80,47 @@ def smooth_run(config: NetworkConfig, steps: int, B: int = 1, seed: int = 0):
     return iters, results, theta
 
 
+def autograd_directions(net: HintNetwork, dp: torch.Tensor, dth: torch.Tensor,
+                        J: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The descent directions ``-dE/d(U, V, W)`` of ``net.directions``, by ``torch.autograd``.
+
+    Written apart from hintik: the forward pass with ``torch.matmul``; the paper loss is
+    ``1/2 Tr(e e^T)`` (eq. 31); the hint loss ``1/2 r^T (K + mu I)^-1 r`` is built from
+    ``r = J# e + (I - J# J)(dtheta_h - Z3)`` with ``J# = J^T (J J^T + lambda^2 I)^-1`` (no
+    SVD), and its kernel ``K`` from autograd Jacobians of ``Z3``.
+    """
+    cfg = net.config
+    c = math.pi / 180 if cfg.resolved("angle_unit") == "deg" else 1.0  # rad per unit
+    m, n = J.shape[-2], J.shape[-1]
+    dth = dth / c
+    Jn = J * c
+    U, V, W = (w.detach().clone().requires_grad_(True) for w in (net.U, net.V, net.W))
+    X = torch.cat([torch.ones_like(dp[:, :1]), dp, dth], dim=1)[:, None, :]
+    ones = torch.ones_like(X[:, :, :1])
+    Z1 = torch.cat([ones, torch.tanh(X @ U)], dim=2)
+    Z2 = torch.cat([ones, torch.tanh(Z1 @ V)], dim=2)
+    Z3 = (Z2 @ W)[:, 0, :]  # (B, n)
+    e = dp - (Jn @ Z3[:, :, None])[:, :, 0]
+    if cfg.variant == "paper":
+        E = 0.5 * torch.einsum("bi,bi->", e, e)
+    else:
+        s_min = torch.linalg.svdvals(J)[:, -1]
+        ratio = (s_min / cfg.singular_threshold).clamp(max=1.0)
+        lam2 = (cfg.damping**2) * (1.0 - ratio**2) * c * c
+        eye_m, eye_n = torch.eye(m, dtype=DT), torch.eye(n, dtype=DT)
+        Jp = Jn.mT @ torch.linalg.inv(Jn @ Jn.mT + lam2[:, None, None] * eye_m)
+        r = (Jp @ e[:, :, None])[:, :, 0] + ((eye_n - Jp @ Jn) @ (dth - Z3)[:, :, None])[:, :, 0]
+        rows = []
+        for a in range(n):  # per-episode Jacobian rows (episodes are independent)
+            g = torch.autograd.grad(Z3[:, a].sum(), (U, V, W), retain_graph=True)
+            rows.append(torch.cat([t.flatten(1) for t in g], dim=1))
+        G = torch.stack(rows, dim=1)  # (B, n, P)
+        A = torch.linalg.inv(G @ G.mT + cfg.mu * eye_n).detach()
+        E = 0.5 * torch.einsum("ba,bac,bc->", r, A, r)
+    gU, gV, gW = torch.autograd.grad(E, (U, V, W))
+    return -gU, -gV, -gW
+
+
 # ------------------------------------------------------------- the reference
 def test_planar_jacobian_matches_finite_differences():
     g = torch.Generator().manual_seed(1)
@@ -99,7 +140,7 @@ def test_paper_update_equals_autograd(unit):
     dp, dth, J = random_problem(3, seed=1)
     net = HintNetwork(3, 2, 3, NetworkConfig(variant="paper", angle_unit=unit), seed=2)
     hand = net.directions(dp, dth, J)
-    auto = net.grads_autograd(dp, dth, J)
+    auto = autograd_directions(net, dp, dth, J)
     for h, a in zip(hand, auto, strict=True):
         torch.testing.assert_close(h, a, atol=1e-10, rtol=0)
         assert h.abs().max() > 1e-8  # not trivially zero
@@ -113,7 +154,7 @@ def test_hint_update_equals_autograd(near_singular):
         assert torch.linalg.svdvals(J)[:, -1].max() < 0.1
     net = HintNetwork(6, 2, 3, NetworkConfig(), seed=5)
     hand = net.directions(dp, dth, J)
-    auto = net.grads_autograd(dp, dth, J)
+    auto = autograd_directions(net, dp, dth, J)
     for h, a in zip(hand, auto, strict=True):
         torch.testing.assert_close(h, a, atol=1e-10, rtol=1e-10)
 
@@ -124,9 +165,9 @@ def test_update_applies_momentum_eq33():
     cfg = NetworkConfig(variant="paper", eta=eta, alpha=0.9)
     net = HintNetwork(3, 2, 3, cfg, seed=7)
     W0 = net.W.clone()
-    g1 = net.grads_autograd(dp, dth, J).W
+    g1 = autograd_directions(net, dp, dth, J)[2]
     net.update(dp, dth, J)
-    g2 = net.grads_autograd(dp, dth, J).W
+    g2 = autograd_directions(net, dp, dth, J)[2]
     net.update(dp, dth, J)
     d1 = eta[:, None, None] * g1
     d2 = 0.9 * d1 + eta[:, None, None] * g2
@@ -140,7 +181,7 @@ def test_hint_default_update_equals_autograd_step(B):
     dp, dth, J = random_problem(B, seed=30)
     net = HintNetwork(B, 2, 3, NetworkConfig(), seed=31)
     w0 = (net.U.clone(), net.V.clone(), net.W.clone())
-    auto = net.grads_autograd(dp, dth, J)
+    auto = autograd_directions(net, dp, dth, J)
     active = torch.ones(B, dtype=torch.bool)
     active[1:2] = False  # B = 4: row 1 frozen
     net.update(dp, dth, J, active=active)
@@ -158,9 +199,9 @@ def test_loaded_state_brings_its_momentum_eq33():
     net = HintNetwork(2, 2, 3, NetworkConfig(variant="paper", eta=1.0, alpha=0.0), seed=0)
     net.load_state_dict(src.state_dict())
     W0 = net.W.clone()
-    g1 = net.grads_autograd(dp, dth, J).W
+    g1 = autograd_directions(net, dp, dth, J)[2]
     net.update(dp, dth, J)
-    g2 = net.grads_autograd(dp, dth, J).W
+    g2 = autograd_directions(net, dp, dth, J)[2]
     net.update(dp, dth, J)
     d1 = 0.3 * g1
     torch.testing.assert_close(net.W, W0 + d1 + (0.5 * d1 + 0.3 * g2), atol=1e-12, rtol=0)
