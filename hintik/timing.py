@@ -89,9 +89,7 @@ class BenchResult:
 def controller_for(arm: Any, name: str, **options: Any) -> Any:
     """A registered controller, given ``arm``'s structure where it asks for it (``use_arm``)."""
     ctrl = make_controller(name, **options)
-    use_arm = getattr(ctrl, "use_arm", None)
-    if use_arm is not None:
-        use_arm(arm)
+    ctrl.use_arm(arm)
     return ctrl
 
 

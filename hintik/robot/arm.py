@@ -610,6 +610,17 @@ class Arm:
         return bool(ax_ok and pos_ok)
 
     @property
+    def kind(self) -> str:
+        """``"planar"`` or ``"spatial"``: what a controller or hint generator declares it
+        serves (their ``arms``: ``"planar"``, ``"spatial"`` or ``"any"``)."""
+        return "planar" if self.is_planar else "spatial"
+
+    def served_by(self, arms: str) -> bool:
+        """Whether a component declaring ``arms`` (``"planar"``, ``"spatial"``, ``"any"``)
+        serves this arm."""
+        return arms == "any" or arms == self.kind
+
+    @property
     def task_dims(self) -> int:
         """m of eq. (5): 2 for a planar arm (x, y), 3 otherwise."""
         return 2 if self.is_planar else 3

@@ -37,7 +37,7 @@ from hintik.robot.arm import Arm, Kinematics
 from hintik.robot.config import RunConfig
 from hintik.robot.controllers.base import Controller, StepInput, StepOutput, make_controller
 from hintik.robot.guard import Candidate, Guard, Limit, Seen, user_limits
-from hintik.robot.hints import HintContext, HintGenerator, inside_from_arc, make_hint
+from hintik.robot.hints import HintContext, HintGenerator, hint_for, inside_from_arc
 from hintik.robot.planner import (
     Path,
     PlannerConfig,
@@ -474,31 +474,17 @@ def _select_kin(mask: torch.Tensor, a: Kinematics, b: Kinematics) -> Kinematics:
 def _components(
     arm: Arm, cfg: RunConfig, controller: Controller | None, hint: HintGenerator | None
 ) -> tuple[Controller, HintGenerator | None]:
+    """The controller and hint generator for ``arm``, chosen and refused by the arms they
+    declare they serve (``arms``), never by their names."""
     ctrl = controller or make_controller(cfg.controller, **cfg.controller_options)
+    if not arm.served_by(ctrl.arms):
+        note = f" ({ctrl.arms_note})" if ctrl.arms_note else ""
+        raise ConfigError(f"controller {ctrl.name!r} is {ctrl.arms}{note} and {arm.name} is "
+                          f"{arm.kind}")
     hintgen = None
     if ctrl.uses_hint:
-        hintgen = hint or _hint_for(arm, cfg.hint, cfg.hint_options)
+        hintgen = hint or hint_for(arm, cfg.hint, **cfg.hint_options)
     return ctrl, hintgen
-
-
-#: the hint generators that work for any serial chain (they take the arm)
-SPATIAL_HINTS = ("path3d",)
-
-
-def _hint_for(arm: Arm, name: str, options: dict[str, Any]) -> HintGenerator:
-    """The hint generator ``name`` for ``arm``: for a spatial arm, ``path`` is its 3-D
-    form ``path3d``; the fuzzy hints are planar (Tables 1-3 are angles in the plane)."""
-    if name in SPATIAL_HINTS:
-        return make_hint(name, arm=arm, **options)
-    if arm.is_planar:
-        return make_hint(name, **options)
-    if name == "path":
-        return make_hint("path3d", arm=arm, **options)
-    raise ConfigError(f"hint generator {name!r} is planar (its rules are angles in the "
-                      f"plane) and {arm.name} is spatial: use the 'path' hint (its 3-D form "
-                      "for any serial chain)")
-
-
 
 
 class OnlineIK:
@@ -641,8 +627,7 @@ class OnlineIK:
         dt, dev = th.dtype, th.device
         diam = torch.as_tensor(diameter, dtype=dt, device=dev).expand(B).clone()
         ctrl = self.controller
-        if hasattr(ctrl, "use_arm"):  # controllers that need the arm's layout (distance)
-            ctrl.use_arm(self.arm)
+        ctrl.use_arm(self.arm)  # a controller that needs the arm's layout (distance)
         ctrl.reset(batch=B, n=n, m=self.arm.task_dims, theta0=th,
                    seed=self.config.seed if seed is None else seed,
                    walls=walls if ctrl.needs_walls else None)

@@ -144,14 +144,23 @@ class Controller(ABC):
         guarded: the loop's cone guard (psi_j <= psi_j,max, from the plan) applies: the
             hint-following controllers stop ``blocked`` rather than leave their cone.
         needs_walls: it receives the walls (map-aware reference only).
+        arms: the arms it serves, ``"planar"``, ``"spatial"`` or ``"any"`` (chain);
+            :func:`hintik.robot.online.OnlineIK` refuses it on others, saying
+            ``arms_note`` (why).
     """
 
     name: ClassVar[str] = ""
     uses_hint: ClassVar[bool] = False
     guarded: ClassVar[bool] = False
     needs_walls: ClassVar[bool] = False
+    arms: ClassVar[str] = "any"
+    arms_note: ClassVar[str] = ""
     #: attributes holding one row per episode, cut by :meth:`keep`
     per_episode: ClassVar[tuple[str, ...]] = ("theta0",)
+
+    def use_arm(self, arm: Any) -> None:  # noqa: B027 (an optional hook)
+        """Told the arm before :meth:`reset` (for a controller that needs its layout; the
+        default needs nothing)."""
 
     def reset(
         self, *, batch: int, n: int, m: int, theta0: torch.Tensor, seed: int, walls: Any = None

@@ -92,6 +92,9 @@ class HintNNPaper(HintNN):
 
     name = "hint-nn-paper"
     variant: ClassVar[Variant] = "paper"
+    arms = "planar"
+    arms_note = ("the paper's method as written is planar: its hints are the fuzzy "
+                 "Tables 1-3, angles in the plane; use hint-nn")
 
     def __init__(self, **network: Any) -> None:
         super().__init__(gain=1.0, **network)

@@ -28,6 +28,7 @@ __all__ = [
     "HintGenerator",
     "HINTS",
     "register_hint",
+    "hint_for",
     "make_hint",
     "link_angles",
     "to_joint_hint",
@@ -124,9 +125,22 @@ def register_hint(cls: type[HintGenerator]) -> type[HintGenerator]:
 
 
 class HintGenerator(ABC):
-    """Base of the hint generators: implement :meth:`link_targets`."""
+    """Base of the hint generators: implement :meth:`link_targets`.
+
+    Class attributes:
+        name: registry name.
+        arms: the arms it serves, ``"planar"``, ``"spatial"`` or ``"any"`` (chain).
+        arms_note: why it serves no others (said when it is refused).
+        takes_arm: it is built with the arm (``make_hint(name, arm=arm)``).
+        other_arms: the generator used instead for the arms this one does not serve
+            (``path`` -> ``path3d``), or ``""``: it is refused there.
+    """
 
     name: ClassVar[str] = ""
+    arms: ClassVar[str] = "any"
+    arms_note: ClassVar[str] = ""
+    takes_arm: ClassVar[bool] = False
+    other_arms: ClassVar[str] = ""
 
     def keep(self, index: torch.Tensor) -> None:  # noqa: B027 (an optional hook)
         """Keep only the episodes ``index`` (the loop cuts finished episodes out of the
@@ -146,6 +160,21 @@ class HintGenerator(ABC):
         (7)'s ``y``, up to its gain), from ``dtheta_h = theta_h - theta``: that itself, as
         the paper writes it."""
         return dtheta_h
+
+
+def hint_for(arm: Any, name: str, **options: Any) -> HintGenerator:
+    """The hint generator ``name`` for ``arm``, chosen by what the generators declare
+    (:class:`HintGenerator`'s ``arms``): one that does not serve the arm gives way to its
+    ``other_arms`` (``path`` is ``path3d`` for a spatial arm) or is refused in one line."""
+    if name not in HINTS:
+        raise UnknownNameError("hint generator", name, list(HINTS))
+    cls = HINTS[name]
+    if not arm.served_by(cls.arms):
+        if cls.other_arms:
+            return hint_for(arm, cls.other_arms, **options)
+        raise ConfigError(f"hint generator {name!r} is {cls.arms} ({cls.arms_note}) and "
+                          f"{arm.name} is {arm.kind}")
+    return make_hint(name, arm=arm, **options) if cls.takes_arm else make_hint(name, **options)
 
 
 def make_hint(name: str, **options: Any) -> HintGenerator:

@@ -77,6 +77,10 @@ def fuzzy_inputs(ctx: HintContext) -> dict[str, torch.Tensor]:
 class FuzzyHintGenerator(HintGenerator):
     """A fuzzy hint generator with the parameters of a :class:`HintFuzzySystem` dict."""
 
+    arms = "planar"
+    arms_note = ("its rules are angles in the plane; use the 'path' hint, its 3-D form for "
+                 "any serial chain")
+
     def __init__(self, params: dict[str, Any]) -> None:
         self.system = HintFuzzySystem.from_dict(params, trainable=False)
 

@@ -96,7 +96,8 @@ def place_behind(
 
 @register_hint
 class PathHint(HintGenerator):
-    """Follow-the-leader: joints of the links inside placed on the planned path.
+    """Follow-the-leader: joints of the links inside placed on the planned path (a planar
+    arm; a spatial arm's ``path`` is :class:`~hintik.robot.hints.spatial.SpatialPathHint`).
 
     A link that is about to enter is turned toward the entry direction gradually,
     so the hint has no jump when the link's tip crosses the mouth: its weight rises
@@ -117,6 +118,8 @@ class PathHint(HintGenerator):
     """
 
     name = "path"
+    arms = "planar"
+    other_arms = "path3d"
 
     def __init__(self, approach: float = 0.5, metric: str = "link") -> None:
         if not (math.isfinite(approach) and approach > 0):

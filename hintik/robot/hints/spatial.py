@@ -194,6 +194,7 @@ class SpatialPathHint(HintGenerator):
     """
 
     name = "path3d"
+    takes_arm = True
 
     def __init__(self, arm: Arm, *, iterations: int = 4, damping: float = 0.01,
                  hold: float = 0.02, max_step: float = math.radians(3.0),
