@@ -86,7 +86,7 @@ def distance(arm: Arm, theta: torch.Tensor, path: PlannedPath, inside: torch.Ten
 def follow(robot: str) -> list[tuple[str, float, float, float]]:
     """Rows (pipe, lag [m], settled distance [m], end-effector error [m])."""
     arm = Arm(robot)
-    names = [n for n in bundled_spaces() if Space.load(n).is_pipe]
+    names = [n for n in bundled_spaces() if Space.load(n).kind == "pipe"]
     pipes = [Space.load(n) for n in names]
     lines = [p.centerline for p in pipes]  # type: ignore[union-attr]
     theta = torch.tensor(np.radians([p.start_poses[robot] for p in pipes]), dtype=T)

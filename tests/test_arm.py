@@ -24,6 +24,15 @@ BATCHES = (1, 3, 6, 7)
 
 
 # ---------------------------------------------------------------- references
+
+def autograd_jacobian(arm: Arm, theta: torch.Tensor) -> torch.Tensor:
+    """``(B, 3, n)`` the end link's positional Jacobian by torch.autograd through
+    ``arm.fk`` (apart from pytorch-kinematics' analytic Jacobian)."""
+    J = torch.autograd.functional.jacobian(lambda th: arm.fk(th)[:, -1].sum(0), theta,
+                                           vectorize=True)  # (3, B, n)
+    return J.permute(1, 0, 2)
+
+
 def planar_points(theta: np.ndarray, a: float) -> np.ndarray:
     """``(B, n + 2, 3)``: base, joint 1 (at the base), joints 2..n, tool; cumulative angles."""
     phi = np.cumsum(theta, axis=1)
@@ -143,7 +152,7 @@ def test_planar_jacobian_matches_closed_form_and_autograd(robot: str, B: int) ->
     assert kin.jacobian.shape == (B, 3, n)
     np.testing.assert_allclose(kin.jacobian.numpy(), ref, rtol=0, atol=1e-12)
     np.testing.assert_allclose(arm.jacobian(torch.tensor(th)).numpy(), ref, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(arm.jacobian_autograd(torch.tensor(th)).numpy(), ref, rtol=0,
+    np.testing.assert_allclose(autograd_jacobian(arm, torch.tensor(th)).numpy(), ref, rtol=0,
                                atol=1e-12)
     # the same pass's points and rotation: end-effector x axis at the cumulative angle
     np.testing.assert_allclose(kin.ee.numpy(), planar_points(th, a)[:, -1], atol=1e-12)
@@ -173,7 +182,7 @@ def test_caller_tensor_not_modified() -> None:
     th = torch.tensor([[0.1, 0.2, 0.3, 0.4]], dtype=torch.float64)
     keep = th.clone()
     arm.kinematics(th)
-    arm.jacobian_autograd(th)
+    autograd_jacobian(arm, th)
     assert torch.equal(th, keep)
 
 
@@ -207,7 +216,7 @@ def test_spatial7_jacobian_vs_finite_differences(B: int) -> None:
     rng = np.random.default_rng(50 + B)
     th = rng.uniform(-2.0, 2.0, size=(B, 7))
     J = arm.jacobian(torch.tensor(th)).numpy()
-    Ja = arm.jacobian_autograd(torch.tensor(th)).numpy()
+    Ja = autograd_jacobian(arm, torch.tensor(th)).numpy()
     h = 1e-6
     for b in range(B):
         fd = np.zeros((3, 7))

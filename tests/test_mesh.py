@@ -458,7 +458,7 @@ def test_degenerate_triangles_are_dropped_and_paths_resolve(tmp_path: Path,
     m = Space.load(p)
     assert isinstance(m, Mesh) and m.source == "duct.obj"
     assert m.triangles.tolist() == [[[0, 0, 0], [1, 0, 0], [0, 1, 0]]]
-    assert m.name == "t" and m.diameter == 0.25 and m.kind == "mesh" and not m.is_pipe
+    assert m.name == "t" and m.diameter == 0.25 and m.kind == "mesh"
     absolute = Space.from_dict({**GOOD, "mesh": str(tmp_path / "sub" / "duct.obj")})
     assert isinstance(absolute, Mesh) and np.array_equal(absolute.triangles, m.triangles)
     with pytest.raises(SpaceError, match="no such file"):

@@ -56,8 +56,8 @@ def test_issue_example_loads_as_a_pipe(tmp_path: Path) -> None:
     p.write_text(json.dumps({"name": "elbow", "diameter": 0.25,
                              "pipe": {"centerline": [[0.65, 0, 0], [1.0, 0, 0], [1.6, 0, 1.04]]}}))
     sp = Space.load(p)
-    assert isinstance(sp, Pipe) and sp.is_pipe and sp.kind == "pipe"
-    assert not Space.load("space1").is_pipe and Space.load("space1").kind == "planar"
+    assert isinstance(sp, Pipe) and sp.kind == "pipe"
+    assert Space.load("space1").kind == "planar"
     assert sp.name == "elbow" and sp.radius == 0.125
     np.testing.assert_array_equal(sp.mouth, [0.65, 0, 0])
     np.testing.assert_allclose(sp.axis, [1, 0, 0])

@@ -85,7 +85,7 @@ def test_snake_kinematics_match_pinocchio() -> None:
 
 # ------------------------------------------------------------------ start poses
 def _pipes() -> list[str]:
-    return [n for n in bundled_spaces() if Space.load(n).is_pipe]
+    return [n for n in bundled_spaces() if Space.load(n).kind == "pipe"]
 
 
 @pytest.mark.parametrize("name", _pipes())

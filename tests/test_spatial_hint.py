@@ -268,7 +268,7 @@ def pipes_and_bends(robot: str) -> tuple[list[str], list[np.ndarray], torch.Tens
     names, lines, poses = [], [], []
     for name in bundled_spaces():
         sp = Space.load(name)
-        if sp.is_pipe:
+        if sp.kind == "pipe":
             names.append(name)
             lines.append(sp.centerline)
             poses.append(start_pose(robot, name))

@@ -720,18 +720,3 @@ class Arm:
     def jacobian(self, theta: torch.Tensor) -> torch.Tensor:
         """``(B, 3, n)`` [m/rad] positional Jacobian of the end link origin (eq. 6)."""
         return self.kinematics(theta).jacobian
-
-    def jacobian_autograd(self, theta: torch.Tensor) -> torch.Tensor:
-        """The same Jacobian by ``torch.autograd`` through the forward kinematics.
-
-        Slower; kept as the design's reference path and for arms whose analytic
-        Jacobian pytorch-kinematics cannot give.
-        """
-        theta, chain = self._prep(theta)
-
-        def ee(th: torch.Tensor) -> torch.Tensor:
-            T = chain.forward_kinematics_tensor(th, analytical_grad=False)
-            return T[-1, :, :3, 3].sum(0)  # rows independent: sum over batch keeps per-row grads
-
-        J = torch.autograd.functional.jacobian(ee, theta, vectorize=True)  # (3, B, n)
-        return J.permute(1, 0, 2)

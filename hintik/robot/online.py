@@ -305,9 +305,8 @@ def plan_stage(fx: Setup, robot: RobotState, scan: Scan, index: torch.Tensor,
     head = sensor.heading(scan, sensor.config.frame(robot.kin.rotation[index]),
                           preferred=sub.current_dir,
                           needed=fx.needed)
-    every = torch.ones_like(index, dtype=torch.bool)
     sub, fail_s, sharp_s = plan_segment(sub, fx.planner, head, scan, robot.diameter[index],
-                                        every, fx.link_lengths)
+                                        link_lengths=fx.link_lengths)
     robot.path = robot.path.put_rows(index, sub)
     none = torch.zeros_like(robot.status, dtype=torch.bool)
     robot.stop(none.index_put((index,), fail_s & ~sharp_s), BLOCKED, _DEAD_END)
@@ -699,7 +698,7 @@ def _start(
            if cfg.planner.aim and survey is not None else False)
     head = sensor.heading(scan, frame, needed=fx.needed, aim=aim)
     path, fail = append_segment(new_path(B, cfg.planner.max_segments, kin.ee), cfg.planner,
-                                head, scan, diam, torch.ones(B, dtype=torch.bool, device=dev))
+                                head, scan, diam)
     nan_n = torch.full((B, n), math.nan, dtype=th.dtype, device=dev)
     robot = RobotState(
         theta=th, kin=kin, path=path,

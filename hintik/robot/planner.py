@@ -424,13 +424,13 @@ def append_segment(
     heading: Heading,
     scan: Scan,
     diameter: torch.Tensor,
-    mask: torch.Tensor,
+    mask: torch.Tensor | None = None,
 ) -> tuple[Path, torch.Tensor]:
     """Plan the next segment where ``mask`` is True; the end-effector moves onto it.
 
     Args:
         heading: the sensor's heading from ``scan``; diameter: ``(B,)`` [m] d_r.
-        mask: ``(B,)`` bool, the episodes to replan.
+        mask: ``(B,)`` bool, the episodes to replan (default: every one).
 
     Returns:
         The new path and a ``(B,)`` bool: True where no segment could be planned (no
@@ -457,10 +457,11 @@ def plan_segment(
     heading: Heading,
     scan: Scan,
     diameter: torch.Tensor,
-    mask: torch.Tensor,
+    mask: torch.Tensor | None = None,
     link_lengths: torch.Tensor | None = None,
 ) -> tuple[Path, torch.Tensor, torch.Tensor]:
-    """:func:`append_segment`, and with ``link_lengths`` ``(n,)`` [m] the turn check.
+    """:func:`append_segment`, and with ``link_lengths`` ``(n,)`` [m] the turn check
+    (``mask``: the episodes to replan, default every one).
 
     Returns:
         The new path, ``fail`` ``(B,)`` bool (no segment planned; the path is unchanged
@@ -468,6 +469,8 @@ def plan_segment(
         :func:`max_turn` (a subset of ``fail``).
     """
     B = path.batch
+    if mask is None:
+        mask = torch.ones(B, dtype=torch.bool, device=path.count.device)
     ar = torch.arange(B, device=mask.device)
     first = path.count == 0
     start = _start_of_next(path)

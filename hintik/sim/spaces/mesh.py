@@ -289,7 +289,6 @@ class Mesh:
 
     #: not a round pipe (``kind`` is ``"mesh"``); a 3-D space all the same, taken where a
     #: pipe is (through its :class:`MeshWorld`) and refused where a pipe is
-    is_pipe: ClassVar[bool] = False
     kind: ClassVar[str] = "mesh"
     #: how a refusal names the kind
     label: ClassVar[str] = "a triangle mesh"

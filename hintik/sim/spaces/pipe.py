@@ -13,9 +13,8 @@ capsules: corners are rounded on the outside); everything else past the bulkhead
 is solid. The pipe ends where the centerline ends (a dead end). On the arm's side
 of the bulkhead the space is free.
 
-``Space.load`` returns a :class:`Pipe` for such a file; ``space.is_pipe`` (True here,
-False on a planar :class:`hintik.sim.spaces.tube.Space`) or ``space.kind`` (``"pipe"`` /
-``"planar"``) tells them apart.
+``Space.load`` returns a :class:`Pipe` for such a file; ``space.kind`` (``"pipe"`` here,
+``"planar"`` for a :class:`hintik.sim.spaces.tube.Space`, ``"mesh"``) tells them apart.
 """
 
 from __future__ import annotations
@@ -118,7 +117,6 @@ class Pipe:
     extra: dict[str, Any] = field(default_factory=dict)
     start_poses: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
-    is_pipe: ClassVar[bool] = True
     kind: ClassVar[str] = "pipe"
     #: how a refusal names the kind
     label: ClassVar[str] = "a round pipe"

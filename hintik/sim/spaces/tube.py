@@ -129,9 +129,8 @@ class Space:
     extra: dict[str, Any] = field(default_factory=dict)
     start_poses: dict[str, tuple[float, ...]] = field(default_factory=dict)
 
-    #: a planar space (walls); a :class:`hintik.sim.spaces.pipe.Pipe` has ``is_pipe = True``
-    #: (``kind`` tells the three kinds apart: planar, pipe, mesh)
-    is_pipe: ClassVar[bool] = False
+    #: the space's kind: ``planar`` (walls) here, ``pipe`` (:class:`hintik.sim.spaces.pipe.Pipe`),
+    #: ``mesh`` (:class:`hintik.sim.spaces.mesh.Mesh`)
     kind: ClassVar[str] = "planar"
     #: how a refusal names the kind
     label: ClassVar[str] = "a planar space"
