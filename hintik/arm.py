@@ -13,7 +13,6 @@ import logging
 import math
 import warnings
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +21,8 @@ import pytorch_kinematics as pk
 import torch
 from lxml import etree
 
+from hintik.catalog import bundled_robots
+from hintik.catalog import robots_dir as _robots_dir
 from hintik.errors import RobotError, resolve_file, short_list, shown
 
 __all__ = ["Arm", "Kinematics", "bundled_robots", "resolve_robot"]
@@ -36,19 +37,6 @@ _SUPPORTED = {
 
 #: [m] joint origins beyond this are rejected: the kinematics would overflow
 _FAR = 1e9
-
-
-def _robots_dir() -> Path:
-    """The bundled ``robots/`` folder: inside the installed package, or beside it in a checkout."""
-    installed = Path(str(resources.files("hintik"))) / "robots"
-    if installed.is_dir():
-        return installed
-    return Path(__file__).resolve().parent.parent / "robots"
-
-
-def bundled_robots() -> list[str]:
-    """Names of the bundled robots (``planar3``, ...)."""
-    return sorted(p.stem for p in _robots_dir().glob("*.urdf"))
 
 
 def resolve_robot(robot: str | Path) -> Path:

@@ -51,7 +51,7 @@ AS_WRITTEN = "hint-nn-paper, fuzzy-paper hints, bisector planner, no guard"
 
 def as_written_config() -> RunConfig:
     """The paper as written: its network, its fuzzy hints, the bisector planner, no guard
-    (and none of issue 12's safety measures: :meth:`RunConfig.without_safety`)."""
+    (and none of the safety measures: :meth:`RunConfig.without_safety`)."""
     return RunConfig(
         controller="hint-nn-paper",
         hint="fuzzy-paper",
@@ -190,8 +190,9 @@ def reproduce(
     say = _progress(len(items), progress, err)
     summary: dict[str, Any] = {}
     for n, (key, sc) in enumerate(items, 1):
+        beside = "pinv" if key in SPATIAL_SCENARIOS else "as written"
         what = "example 3.2, training the network" if sc is None else (
-            f"{sc.robot} in {sc.space}, default and as written"
+            f"{sc.robot} in {sc.space}, default and {beside}"
         )
         say(f"[{n}/{len(items)}] {key}: {what} ...", False)
         t0 = time.perf_counter()

@@ -20,7 +20,6 @@ import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -28,6 +27,8 @@ import numpy as np
 import torch
 
 from hintik._io import write_json
+from hintik.catalog import bundled_spaces
+from hintik.catalog import spaces_dir as _spaces_dir
 from hintik.errors import SpaceError, resolve_file, shown, shown_path
 from hintik.spaces.centerline import depth_along
 from hintik.spaces.mesh import Mesh
@@ -36,15 +37,6 @@ from hintik.world import WallWorld
 
 __all__ = ["AnySpace", "Space", "SpaceBatch", "tube", "turtle_centerline", "bundled_spaces",
            "resolve_space"]
-
-
-def _spaces_dir() -> Path:
-    return Path(str(resources.files("hintik"))) / "data" / "spaces"
-
-
-def bundled_spaces() -> list[str]:
-    """Names of the bundled spaces (the paper's scenarios and the suite)."""
-    return sorted(p.stem for p in _spaces_dir().glob("*.json"))
 
 
 def resolve_space(space: str | Path) -> Path:

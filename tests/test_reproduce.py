@@ -88,6 +88,11 @@ def test_reproduce_reports_progress_and_prints_the_table(
         assert lines[2 * n + 1].startswith(f"[{n + 1}/7] {key}: done in ")
     assert "default max_steps, as written max_steps" in lines[1]
     assert "default max_steps, pinv max_steps" in lines[9]
+    # the start lines name what runs: the as-written variant beside the planar scenarios,
+    # pinv beside the snake's
+    assert lines[0].endswith(", default and as written ...")
+    for n in (4, 5, 6):
+        assert lines[2 * n].endswith(", default and pinv ..."), lines[2 * n]
     out = capsys.readouterr().out
     assert out.strip() == rep.format_table(summary)
     assert json.loads((tmp_path / "summary.json").read_text()) == summary

@@ -4,20 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import TYPE_CHECKING
 
-import numpy as np
-import torch
-
-from hintik.arm import Arm
-from hintik.cli.common import option_help, suggested_theta0, theta0, with_flags
-from hintik.controllers import CONTROLLERS
+from hintik.cli.common import option_help, with_flags
+from hintik.cli.names import CONTROLLERS, HINTS, PLANNERS
+from hintik.cli.run import add_episode_arguments, episode_inputs
 from hintik.errors import ConfigError
-from hintik.hints import HINTS
-from hintik.loop import RunConfig
-from hintik.machine import check_device
-from hintik.planner import PLANNERS, PlannerConfig
-from hintik.space import Space
-from hintik.timing import DTYPES, BenchResult, bench
+
+if TYPE_CHECKING:  # the command's modules are imported when it runs: `hintik --help` is quick
+    from hintik.timing import BenchResult
 
 __all__ = ["add_parser"]
 
@@ -38,6 +33,15 @@ def _human(res: BenchResult) -> str:
 
 
 def _cmd_bench(a: argparse.Namespace) -> int:
+    import numpy as np
+    import torch
+
+    from hintik.loop import RunConfig
+    from hintik.machine import check_device
+    from hintik.planner import PlannerConfig
+    from hintik.sensor import SensorConfig
+    from hintik.timing import DTYPES, bench
+
     if a.threads is not None:
         if a.threads < 1:
             raise ConfigError(f"--threads must be >= 1, got {a.threads}")
@@ -45,20 +49,17 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     if a.dtype not in DTYPES:
         raise ConfigError(f"--dtype {a.dtype!r}: choose one of {', '.join(DTYPES)}")
     check_device(a.device, types=("cpu", "cuda"))
-    arm = Arm(a.robot)
-    space = Space.load(a.space)
-    text = a.theta0 if a.theta0 is not None else suggested_theta0(arm, space)
-    th = np.radians(theta0(text, arm.dof))
     cfg = with_flags(lambda: RunConfig(
         controller=a.controller,
         hint=a.hint,
         seed=a.seed,
         planner=PlannerConfig(kind=a.planner),
+        sensor=SensorConfig(axis=a.sensor_axis),
         guard=not a.no_guard,
     ), {"seed": "--seed"})
-    res = bench(
-        arm, space, th, cfg, batch=a.batch, steps=a.steps, device=a.device, dtype=DTYPES[a.dtype]
-    )
+    arm, space, th = episode_inputs(a)
+    res = bench(arm, space, np.asarray(th), cfg, batch=a.batch, steps=a.steps, device=a.device,
+                dtype=DTYPES[a.dtype])
     print(json.dumps(res.to_dict()) if a.json else _human(res))
     return 0
 
@@ -66,13 +67,11 @@ def _cmd_bench(a: argparse.Namespace) -> int:
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add ``bench`` to the ``hintik`` subcommands."""
     p = sub.add_parser("bench", help="time the batched control loop")
-    p.add_argument("robot", help="a bundled robot's name (planar3, ...) or a URDF file")
-    p.add_argument("space", help="a bundled space's name or a space JSON file")
-    p.add_argument("--theta0", default=None,
-                   help="start pose, degrees: DEG,DEG,...; default: the space's suggested pose")
+    add_episode_arguments(p)
     p.add_argument("--controller", default="hint-nn",
                    help=option_help("the controller", CONTROLLERS, "hint-nn"))
-    p.add_argument("--hint", default="path", help=option_help("the hint generator", HINTS, "path"))
+    p.add_argument("--hint", default="path",
+                   help=option_help("the hint generator", HINTS, "path"))
     p.add_argument("--planner", default="centered",
                    help=option_help("the path planner", PLANNERS, "centered"))
     p.add_argument("--no-guard", action="store_true", help="run without the loop's guard")

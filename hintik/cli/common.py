@@ -12,13 +12,13 @@ import os
 import re
 import sys
 from collections.abc import Callable, Iterable, Mapping
-from typing import NoReturn, TypeVar
+from typing import TYPE_CHECKING, NoReturn, TypeVar
 
-import torch
-
-from hintik.arm import Arm
 from hintik.errors import ConfigError, HintikError, PoseError, UnknownNameError, one_line
-from hintik.space import AnySpace
+
+if TYPE_CHECKING:  # torch and the kinematics load only in the commands that need them
+    from hintik.arm import Arm
+    from hintik.space import AnySpace
 
 __all__ = ["Parser", "theta0", "suggested_theta0", "option_help", "dispatch", "with_flags",
            "NAME_FLAGS"]
@@ -110,7 +110,8 @@ def dispatch(args: argparse.Namespace) -> int:
     internal error (a bug: two lines on stderr; ``HINTIK_DEBUG=1`` re-raises it
     with its traceback), 130 when interrupted.
     """
-    flush = _flush_subnormals(True)
+    # a command that needs no torch (``list``) sets ``torch=False``: it starts without it
+    flush = _flush_subnormals(True) if getattr(args, "torch", True) else False
     try:
         return int(args.func(args))
     except HintikError as exc:
@@ -136,4 +137,6 @@ def _flush_subnormals(on: bool) -> bool:
     """Flush subnormal floats while a command runs (errors shrinking to 0 in the online
     training must not drop to the slow subnormal path); restored afterwards, since
     ``main`` may run inside another program (the tests)."""
+    import torch
+
     return bool(torch.set_flush_denormal(on))

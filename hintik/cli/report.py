@@ -6,7 +6,7 @@ import argparse
 import json
 
 from hintik.errors import ConfigError
-from hintik.sweeps import report
+from hintik.extras import require
 
 __all__ = ["add_parser"]
 
@@ -23,7 +23,10 @@ def _heatmaps(specs: list[str] | None) -> list[tuple[str, str]]:
 
 
 def _cmd_report(a: argparse.Namespace) -> int:
+    require("sweep", "hintik sweep-report", ["pyarrow"])  # the figures need [plot] (optional)
     heat = _heatmaps(a.heatmap)
+    from hintik.sweeps import report
+
     params = [p.strip() for p in a.params.split(",")] if a.params else None
     r = report(a.dir, params=params, heatmaps=heat or None, dest=a.dest)
     if a.json:

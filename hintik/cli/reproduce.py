@@ -7,12 +7,15 @@ import json
 import sys
 from pathlib import Path
 
-from hintik.reproduce import reproduce
+from hintik.extras import require
 
 __all__ = ["add_parser"]
 
 
 def _cmd_reproduce(a: argparse.Namespace) -> int:
+    require("plot", "hintik reproduce", ["matplotlib"])  # its figures, before any run
+    from hintik.reproduce import reproduce
+
     summary = reproduce(Path(a.out), quick=a.quick, progress=sys.stderr.isatty(), table=not a.json)
     print(json.dumps(summary) if a.json else f"wrote {a.out}/summary.json and figures")
     return 0

@@ -7,26 +7,18 @@ import json
 import math
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-import torch
-
-from hintik import loop
-from hintik.arm import Arm
 from hintik.cli.common import option_help, suggested_theta0, theta0, with_flags
-from hintik.controllers import CONTROLLERS, make_controller
+from hintik.cli.names import CONTROLLERS, HINTS, PLANNERS
 from hintik.errors import OutputError, PoseError, short_list
-from hintik.geometry import segment_distance
-from hintik.hints import HINTS, make_hint
-from hintik.machine import check_device
-from hintik.planner import PLANNERS, PlannerConfig
-from hintik.plot import check_image_type, plot_episode, plot_hints
-from hintik.plot3d import html_available, plot_episode_3d, write_html
-from hintik.sensor import SensorConfig
-from hintik.space import AnySpace, Space
-from hintik.world import world_of
 
-__all__ = ["add_parser"]
+if TYPE_CHECKING:  # the command's modules are imported when it runs: `hintik --help` is quick
+    from hintik import loop
+    from hintik.arm import Arm
+    from hintik.space import AnySpace
+
+__all__ = ["add_parser", "add_episode_arguments", "episode_inputs"]
 
 #: [m] a start pose closer than this to a wall touches it
 _TOUCH = 1e-9
@@ -37,6 +29,8 @@ def _start_pose(text: str, arm: Arm) -> list[float]:
 
     Raises :class:`PoseError` for a wrong count or a value outside its joint's limits.
     """
+    import numpy as np
+
     try:
         values = theta0(text, arm.dof)
     except PoseError as exc:
@@ -64,6 +58,12 @@ def _start_pose(text: str, arm: Arm) -> list[float]:
 
 def _check_start(arm: Arm, space: AnySpace, theta: list[float]) -> None:
     """Raise :class:`PoseError` if the start pose touches a wall, naming the link."""
+    import torch
+
+    from hintik.geometry import segment_distance
+    from hintik.space import Space
+    from hintik.world import world_of
+
     pts = arm.fk(torch.tensor([theta], dtype=torch.float64))[0]  # (F, 3)
     if isinstance(space, Space):
         walls = space.walls_tensor()
@@ -149,6 +149,11 @@ FLAGS = {"max_steps": "--max-steps", "sensor.noise_std": "--noise", "planner.dep
 
 def _config(a: argparse.Namespace) -> loop.RunConfig:
     """The run's configuration; unknown controller or hint names raise here, before any work."""
+    from hintik import loop
+    from hintik.controllers import make_controller
+    from hintik.hints import make_hint
+    from hintik.planner import PlannerConfig
+    from hintik.sensor import SensorConfig
 
     def build() -> loop.RunConfig:
         make_controller(a.controller)
@@ -173,6 +178,8 @@ def _elevation(planes: int | None, spread: float) -> tuple[float, ...] | None:
     for the arm)."""
     if planes is None:
         return None
+    from hintik.sensor import SensorConfig
+
     return SensorConfig.two_axis(planes, math.radians(spread)).elevation
 
 
@@ -187,7 +194,27 @@ def _summary_line(s: dict) -> str:
     )
 
 
+def episode_inputs(a: argparse.Namespace) -> tuple[Arm, AnySpace, list[float]]:
+    """The arm, the space and the start pose of :func:`add_episode_arguments`' flags
+    (ROBOT, SPACE, ``--theta0``, ``--end-link``), the pose checked against the joint
+    limits and the walls."""
+    from hintik.arm import Arm
+    from hintik.space import Space
+
+    arm = Arm(a.robot, end_link=a.end_link)
+    space = Space.load(a.space)
+    return arm, space, _theta0(a.theta0, arm, space, a.space)
+
+
 def _cmd_run(a: argparse.Namespace) -> int:
+    import numpy as np
+
+    from hintik import loop
+    from hintik.machine import check_device
+    from hintik.plot import check_image_type, plot_episode, plot_hints
+    from hintik.plot3d import html_available, plot_episode_3d, write_html
+    from hintik.space import Space
+
     # the cheap checks first, and every check before the run
     cfg = _config(a)
     for fig, flag in ((a.plot, "--plot"), (a.plot_hints, "--plot-hints")):
@@ -196,9 +223,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
     if a.html is not None:
         html_available()
     check_device(a.device)
-    arm = Arm(a.robot, end_link=a.end_link)
-    space = Space.load(a.space)
-    th = _theta0(a.theta0, arm, space, a.space)
+    arm, space, th = episode_inputs(a)
     out = _writable(a.out, "--out", ".npz")
     plot = _writable(a.plot, "--plot")
     hints_plot = _writable(a.plot_hints, "--plot-hints")
@@ -222,22 +247,32 @@ def _cmd_run(a: argparse.Namespace) -> int:
     return 0
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
-    """Add ``run`` to the ``hintik`` subcommands."""
-    r = sub.add_parser("run", help="run one episode")
-    r.add_argument("robot", help="a bundled robot's name (planar3, ...) or a URDF file")
-    r.add_argument("space", help="a bundled space's name or a space JSON file")
-    r.add_argument(
+def add_episode_arguments(p: argparse.ArgumentParser) -> None:
+    """ROBOT, SPACE, ``--theta0``, ``--end-link`` and ``--sensor-axis``: what ``hintik run``
+    and ``hintik bench`` take to set an arm in a space (:func:`episode_inputs` reads them)."""
+    p.add_argument("robot", help="a bundled robot's name (planar3, ...) or a URDF file")
+    p.add_argument("space", help="a bundled space's name or a space JSON file")
+    p.add_argument(
         "--theta0",
         default=None,
         help="start pose, one value per joint: DEG,DEG,... (metres for prismatic joints); "
         "default: the space's suggested pose for the robot (`hintik list` shows them)",
     )
-    r.add_argument("--end-link", help="the end link, where the URDF has several leaves (default: "
+    p.add_argument("--end-link", help="the end link, where the URDF has several leaves (default: "
                    "its single leaf); branches off the chain to it are ignored")
+    p.add_argument("--sensor-axis", default="x", choices=("x", "y", "z", "-x", "-y", "-z"),
+                   help="the end link's axis the sensor looks along (default: x, the paper's "
+                   "X_e; most vendor URDFs point their tools along z)")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Add ``run`` to the ``hintik`` subcommands."""
+    r = sub.add_parser("run", help="run one episode")
+    add_episode_arguments(r)
     r.add_argument("--controller", default="hint-nn",
                    help=option_help("the controller", CONTROLLERS, "hint-nn"))
-    r.add_argument("--hint", default="path", help=option_help("the hint generator", HINTS, "path"))
+    r.add_argument("--hint", default="path",
+                   help=option_help("the hint generator", HINTS, "path"))
     r.add_argument("--planner", default="centered",
                    help=option_help("the path planner", PLANNERS, "centered"))
     r.add_argument("--seed", type=_seed, default=0,
@@ -252,13 +287,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     r.add_argument("--noise", type=float, default=0.0, help="range noise std [m]")
     r.add_argument("--no-safety", action="store_true",
-                   help="without issue 12's safety measures (RunConfig.without_safety(): "
-                   "no corridor check, no scan memory, no survey, the cone from the path's "
-                   "start), as hintik ran before them; they are on by default "
-                   "(docs/safety.md)")
-    r.add_argument("--sensor-axis", default="x", choices=("x", "y", "z", "-x", "-y", "-z"),
-                   help="the end link's axis the sensor looks along (default: x, the paper's "
-                   "X_e; most vendor URDFs point their tools along z)")
+                   help="without the safety measures (RunConfig.without_safety(): no corridor "
+                   "check, no scan memory, no survey, the cone from the path's start); they "
+                   "are on by default (docs/safety.md)")
     r.add_argument("--scan-planes", type=int, default=None,
                    help="gamma_y planes of the two-axis scan, eq. (1) (default: 1 for a planar "
                    "arm, 25 for a spatial one)")

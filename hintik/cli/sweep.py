@@ -7,14 +7,20 @@ import json
 
 from hintik.cli.common import with_flags
 from hintik.errors import ConfigError
-from hintik.sweeps import report, sweep
+from hintik.extras import require
 
 __all__ = ["add_parser"]
 
 
 def _cmd_sweep(a: argparse.Namespace) -> int:
+    if a.backend == "ray":  # before any work: the extras this run needs
+        require("ray", "hintik sweep --backend ray")
+    else:
+        require("sweep", "hintik sweep")
     if a.out is None and not a.dry_run:
         raise ConfigError("sweep: --out DIR is needed (except with --dry-run)")
+    from hintik.sweeps import report, sweep
+
     r = with_flags(lambda: sweep(
         a.config,
         a.out,

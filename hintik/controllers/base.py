@@ -91,12 +91,16 @@ class Controller(ABC):
         guarded: the loop's cone guard (psi_j <= psi_j,max, from the plan) applies: the
             hint-following controllers stop ``blocked`` rather than leave their cone.
         needs_walls: it receives the walls (map-aware reference only).
+        planar_only: it is refused for a spatial arm (one line naming the controller
+            to use instead, ``planar_instead``).
     """
 
     name: ClassVar[str] = ""
     uses_hint: ClassVar[bool] = False
     guarded: ClassVar[bool] = False
     needs_walls: ClassVar[bool] = False
+    planar_only: ClassVar[bool] = False
+    planar_instead: ClassVar[str] = "hint-nn"
     #: attributes holding one row per episode, cut by :meth:`keep`
     per_episode: ClassVar[tuple[str, ...]] = ("theta0",)
 

@@ -82,10 +82,13 @@ class HintNN(Controller):
 
 @register
 class HintNNPaper(HintNN):
-    """The network as written in the paper (eqs. 30-40, section 5's eta and alpha)."""
+    """The network as written in the paper (eqs. 30-40, section 5's eta and alpha).
+
+    Planar arms only, as in the paper: a spatial arm is refused (use ``hint-nn``)."""
 
     name = "hint-nn-paper"
     variant: ClassVar[Variant] = "paper"
+    planar_only = True
 
     def __init__(self, **network: Any) -> None:
         super().__init__(gain=1.0, **network)
