@@ -33,7 +33,7 @@ class RunConfig:
         hysteresis: [m] of the inside/outside decision (r of the paper).
         scan_memory: the guard also keeps every link one ray spacing (``sensor.max_range
             * sensor.step``) from the wall points of the robot's recent scans
-            (``clearance``; hint controllers, with the cone). On by default (issue 12),
+            (``clearance``; hint controllers, with the cone). On by default,
             with the planner's corridor; :meth:`without_safety` turns both off.
         locate_mouth: the cone and the opening start where the first scan and the survey
             put the mouth (:func:`hintik.online.mouth_arc`: the nearest wall hit ahead
@@ -42,7 +42,7 @@ class RunConfig:
             the scan memory keeps them off its walls). It needs the start's survey
             (``sensor.survey``): without one the mouth stays at the path's start, since
             the forward scan alone cannot tell a start inside from one outside. On by
-            default (issue 12); :meth:`without_safety` turns it off.
+            default; :meth:`without_safety` turns it off.
         guard: apply the guard (``tracking``, ``joint_step``, ``joint_limit``, ``cone``);
             ``False`` runs a controller as it is, ended only by reach, divergence,
             collision or the step limit: how the paper's variants are measured.
@@ -56,8 +56,8 @@ class RunConfig:
         backoff: where the guard refuses a step, the step is tried again with its
             self-motion (the part in the Jacobian's null space: the hint's
             reconfiguration) halved, up to this many times, before the episode stops
-            (:func:`hintik.online.backoff`); 0: it stops at once. On by default
-            (issue 12); :meth:`without_safety` sets 0.
+            (:func:`hintik.online.backoff`); 0: it stops at once. On by default;
+            :meth:`without_safety` sets 0.
     """
 
     controller: str = "hint-nn"
@@ -101,7 +101,7 @@ class RunConfig:
                 raise ConfigError(f"{name} must be a finite positive number, got {v!r}")
 
     def with_safety(self) -> RunConfig:
-        """These settings with the safety measures of issue 12 on (the defaults have them;
+        """These settings with the safety measures on (the defaults have them;
         this turns them on in settings made without them; ``docs/safety.md``): the
         planner's corridor check
         (``planner.corridor = cone_margin``: a segment the latest scan shows blocked within
@@ -123,11 +123,11 @@ class RunConfig:
                        locate_mouth=True, backoff=self.backoff or RunConfig.backoff)
 
     def without_safety(self) -> RunConfig:
-        """These settings without the safety measures of issue 12: no corridor check
+        """These settings without the safety measures: no corridor check
         (``planner.corridor = None``), no scan memory, no survey, the cone from the path's
         start, no backoff, the bisector's first heading, and the ``path`` hint's error in
-        joint space (``metric="joint"``). hintik's defaults before issue 12 (and the
-        paper's, where its guard has a cone at all): for comparisons
+        joint space (``metric="joint"``). As the paper is written (where its guard has a
+        cone at all): for comparisons
         (``benchmarks/safety.py --before``); it collides in random tubes
         (``docs/safety.md``)."""
         hint_options = ({**self.hint_options, "metric": "joint"} if self.hint == "path"

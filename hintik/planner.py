@@ -78,7 +78,7 @@ class PlannerConfig:
             scan hit (a dead end's cap, a sharp bend's outer wall), and where that
             leaves less than a step the episode stops (``sharp_turn``). The default, 0.9,
             is the guard's default ``cone_margin`` (:meth:`hintik.RunConfig.with_safety`
-            sets it to the run's); ``None``: neither check, as before issue 12 and as the
+            sets it to the run's); ``None``: neither check, as the
             paper is written (:meth:`hintik.RunConfig.without_safety`).
         aim: the first segment starts along the start's aim: where the first scan's
             chosen interval (the bisector of its maximum-range rays) reaches the sweep's

@@ -1,4 +1,4 @@
-"""The ``path3d`` hint: follow-the-leader for any serial chain in 3-D (section 3.1, issue 14).
+"""The ``path3d`` hint: follow-the-leader for any serial chain in 3-D (section 3.1).
 
 The planar ``path`` hint (:mod:`hintik.hints.path`) places the joints of the links
 inside on the planned path, from p_d backward, each a link length from the next, and

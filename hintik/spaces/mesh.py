@@ -1,4 +1,4 @@
-"""Triangle-mesh spaces: a duct brought from CAD as STL, OBJ or PLY (issue 13).
+"""Triangle-mesh spaces: a duct brought from CAD as STL, OBJ or PLY.
 
 The JSON format (more keys may be present and are kept in ``Mesh.extra``)::
 

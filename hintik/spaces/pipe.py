@@ -1,4 +1,4 @@
-"""Round pipes: a centerline polyline, a diameter, a bulkhead at the mouth (issue 13).
+"""Round pipes: a centerline polyline, a diameter, a bulkhead at the mouth.
 
 The JSON format (more keys may be present and are kept in ``Pipe.extra``)::
 

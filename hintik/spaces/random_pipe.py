@@ -1,4 +1,4 @@
-"""Random round pipes in 3-D nobody designed (issue 12), for the spatial arms.
+"""Random round pipes in 3-D nobody designed, for the spatial arms.
 
 A pipe is a centerline polyline and a diameter (:class:`~hintik.spaces.pipe.Pipe`):
 past the bulkhead at its mouth the free space is the chain of capsules around the
