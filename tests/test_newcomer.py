@@ -207,3 +207,31 @@ def test_bench_takes_end_link_and_sensor_axis_as_run_does(
     run, bench = flags("run"), flags("bench")
     for dest in ("robot", "space", "theta0", "end_link", "sensor_axis"):
         assert run[dest] == bench[dest], dest
+
+
+# ---------------------------------------------------------------- batched as alone
+def test_the_readme_s_planar_batch_runs_each_episode_as_alone_to_rounding() -> None:
+    """The README's batch of three planar tubes (seeds 0, 1, 2), cut to 60 steps: each
+    episode ends as its run alone does (status, reason, steps), its joints within rounding
+    of them (the BLAS may round a batched product differently in its last bit: measured
+    5.1e-15 rad at most here on an AMD EPYC; the bound is 1e-12 rad, far below any step)."""
+    import numpy as np
+
+    text = " ".join((ROOT / "README.md").read_text().split())
+    assert '("planar3-bend30L", "planar3-bend45R", "planar3-narrow")' in text
+    assert "In a batch an episode runs as it runs alone to rounding, not bit for bit" in text
+    arm = hintik.Arm("planar3")
+    names = ("planar3-bend30L", "planar3-bend45R", "planar3-narrow")
+    spaces = [hintik.Space.load(n) for n in names]
+    th = np.radians([165, -153, -11])
+    cfg = hintik.RunConfig(controller="hint-nn", hint="path", max_steps=60)
+    batch = hintik.simulate(arm, spaces, th, cfg, batch=3, seeds=[0, 1, 2])
+    for i, space in enumerate(spaces):
+        alone = hintik.simulate(arm, space, th, cfg, seeds=[i]).episode(0)
+        ep = batch.episode(i)
+        assert (ep.status, ep.reason, len(ep.theta)) == (alone.status, alone.reason,
+                                                         len(alone.theta))
+        np.testing.assert_array_equal(ep.iters, alone.iters)
+        for key in ("theta", "joints", "target", "clearance"):
+            np.testing.assert_allclose(getattr(ep, key), getattr(alone, key), rtol=0,
+                                       atol=1e-12, err_msg=key)

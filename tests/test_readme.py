@@ -23,8 +23,10 @@ ROOT = Path(__file__).resolve().parent.parent
 SKIP = {
     "pip install": "set-up (and `hintik reproduce` after it takes minutes; "
                    "the tests after it are this suite)",
-    "ray start": "starts a cluster node",
-    "hintik sweep s.toml": "needs a Ray cluster (tests/test_sweep.py runs Ray on a local one)",
+    "ray start": "starts a cluster node (tests/test_cluster.py runs the cluster block)",
+    "ray get-auth-token": "a cluster's token (tests/test_cluster.py)",
+    "export RAY_AUTH_TOKEN": "a cluster's token (tests/test_cluster.py)",
+    "hintik sweep s.toml": "needs a Ray cluster (tests/test_cluster.py starts one)",
 }
 
 #: what the test adds or replaces to keep a command short (the README shows full runs)
