@@ -235,3 +235,15 @@ def test_the_readme_s_planar_batch_runs_each_episode_as_alone_to_rounding() -> N
         for key in ("theta", "joints", "target", "clearance"):
             np.testing.assert_allclose(getattr(ep, key), getattr(alone, key), rtol=0,
                                        atol=1e-12, err_msg=key)
+
+
+def test_the_sweep_api_checks_its_extra_before_any_work(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "pyarrow", None)
+    with pytest.raises(ConfigError, match=r"a sweep needs pyarrow: pip install 'hintik\[sweep\]'"):
+        hintik.sweep(ROOT / "examples" / "sweep.toml", tmp_path / "o", progress=False)
+    assert not (tmp_path / "o").exists()
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with pytest.raises(ConfigError, match=r"Ray backend needs ray, pyarrow: pip install "
+                                          r"'hintik\[ray\]'"):
+        hintik.sweep(ROOT / "examples" / "sweep.toml", tmp_path / "o", backend="ray")

@@ -13,6 +13,7 @@ from typing import Any
 
 from hintik import __version__
 from hintik.errors import ConfigError
+from hintik.extras import require
 from hintik.sweeps.batches import BatchSpec, plan
 from hintik.sweeps.cache import _Cache
 from hintik.sweeps.expansion import EpisodeSpec, expand
@@ -98,6 +99,9 @@ def sweep(
     t0 = time.perf_counter()
     if backend not in ("local", "ray"):
         raise ConfigError(f"unknown backend {backend!r}; choose one of: local, ray")
+    # before any work: the modules this backend needs ([sweep], or [ray])
+    require("ray" if backend == "ray" else "sweep",
+            "a sweep with the Ray backend" if backend == "ray" else "a sweep")
     spec = _spec(config)
     if batch_size is not None and batch_size < 1:
         raise ConfigError(f"batch_size must be >= 1, got {batch_size}")
