@@ -492,9 +492,7 @@ def _components(
     arm: Arm, cfg: RunConfig, controller: Controller | None, hint: HintGenerator | None
 ) -> tuple[Controller, HintGenerator | None]:
     ctrl = controller or make_controller(cfg.controller, **cfg.controller_options)
-    if ctrl.planar_only and not arm.is_planar:
-        raise ConfigError(f"controller {ctrl.name!r} is for planar arms (the paper's, as "
-                          f"written) and {arm.name} is spatial: use {ctrl.planar_instead!r}")
+    ctrl.check_arm(arm.name, arm.is_planar)
     hintgen = None
     if ctrl.uses_hint:
         hintgen = hint or _hint_for(arm, cfg.hint, cfg.hint_options)

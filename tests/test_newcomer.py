@@ -57,6 +57,21 @@ def test_the_readme_s_refusal_of_the_as_written_network_on_spatial_arms(
     assert ik.controller.name == "hint-nn-paper"
 
 
+def test_a_sweep_refuses_the_as_written_network_on_a_spatial_arm_before_any_batch(
+        tmp_path: Path) -> None:
+    from hintik.sweeps.spec import parse_sweep
+
+    grid = {"controller": ["hint-nn", "hint-nn-paper"]}
+    spatial = parse_sweep({"fixed": {"robot": "snake", "space": "pipe_helix"}, "grid": grid})
+    with pytest.raises(ConfigError, match="'hint-nn-paper' is for planar arms .* snake is "
+                                          "spatial"):
+        hintik.sweep(spatial, tmp_path / "o", progress=False)
+    assert not (tmp_path / "o" / "results.parquet").exists()
+    planar = parse_sweep({"fixed": {"robot": "planar3", "space": "planar3-bend45L"},
+                          "grid": grid})
+    assert hintik.sweep(planar, None, dry_run=True, progress=False).ran == 2
+
+
 # ---------------------------------------------------------------- a fast start
 @pytest.mark.parametrize("argv", [["--help"], ["list"], ["list", "--json"], ["run", "--help"],
                                   ["bench", "--help"], ["sweep", "--help"]])

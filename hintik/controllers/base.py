@@ -104,6 +104,14 @@ class Controller(ABC):
     #: attributes holding one row per episode, cut by :meth:`keep`
     per_episode: ClassVar[tuple[str, ...]] = ("theta0",)
 
+    @classmethod
+    def check_arm(cls, arm_name: str, planar: bool) -> None:
+        """Raise :class:`ConfigError` if this controller cannot drive the arm ``arm_name``
+        (``planar``: whether it moves in a plane): a ``planar_only`` one on a spatial arm."""
+        if cls.planar_only and not planar:
+            raise ConfigError(f"controller {cls.name!r} is for planar arms (the paper's, as "
+                              f"written) and {arm_name} is spatial: use {cls.planar_instead!r}")
+
     def reset(
         self, *, batch: int, n: int, m: int, theta0: torch.Tensor, seed: int, walls: Any = None
     ) -> None:

@@ -8,7 +8,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from hintik.controllers import make_controller
+from hintik.controllers import CONTROLLERS, make_controller
 from hintik.errors import ConfigError, HintikError
 from hintik.hints import make_hint
 from hintik.loop import RunConfig
@@ -104,7 +104,12 @@ def plan(
         members = sorted(members, key=lambda e: (e.params["eta"] or 0.0,
                                                  e.params["alpha"] or 0.0, e.index))
         params = members[0].params
-        _run_config(params, [e.params for e in members[:1]], spec.source)  # validates
+        cfg = _run_config(params, [e.params for e in members[:1]], spec.source)  # validates
+        try:  # a controller the arm cannot take is refused here, before any batch runs
+            arm = cache.arm(params["robot"])
+            CONTROLLERS[cfg.controller].check_arm(arm.name, arm.is_planar)
+        except ConfigError as exc:
+            raise ConfigError(f"{spec.source}: {exc}") from None
         src = cache.robot_source(params["robot"])
         for i in range(0, len(members), size):
             chunk = tuple(members[i : i + size])
