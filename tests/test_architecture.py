@@ -13,7 +13,8 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1] / "hintik"
 
 #: what the robot side may load of hintik: itself and the package's shared basics
-ROBOT_MAY_LOAD = ("hintik", "hintik.errors", "hintik._moved", "hintik._chunks", "hintik._rows")
+ROBOT_MAY_LOAD = ("hintik", "hintik.errors", "hintik._moved", "hintik._chunks", "hintik._rows",
+                  "hintik.catalog")
 
 # a robot's program: the controller on a scan of its own sensor, no simulator in sight
 _ROBOT_PROGRAM = """

@@ -31,8 +31,8 @@ def registries():
 
 
 def test_the_paper_variant_is_refused_on_a_spatial_arm_in_one_line():
-    with pytest.raises(ConfigError, match=r"^controller 'hint-nn-paper' is planar \(.*\) and "
-                                          r"snake is spatial$"):
+    with pytest.raises(ConfigError, match=r"^controller 'hint-nn-paper' is for planar arms \(.*\) "
+                                          r"and snake is spatial: use 'hint-nn'$"):
         OnlineIK(Arm("snake"), RunConfig(controller="hint-nn-paper"))
     OnlineIK(Arm("planar3"), RunConfig(controller="hint-nn-paper", hint="fuzzy-paper"))
 
@@ -79,14 +79,15 @@ def test_a_users_components_are_chosen_by_what_they_declare(registries):
     for cls in (Flat, AnyChain, SpatialOnly):
         register_hint(cls)
     snake, planar = Arm("snake"), Arm("planar3")
-    with pytest.raises(ConfigError, match="'test-planar-only' is planar \\(a test's\\)"):
+    with pytest.raises(ConfigError, match="'test-planar-only' is for planar arms \\(a test's\\)"):
         OnlineIK(snake, RunConfig(controller="test-planar-only"))
     assert OnlineIK(planar, RunConfig(controller="test-planar-only")).controller.arms == "planar"
     # a planar-only hint gives way to its other form on a spatial arm, which takes the arm
     ik = OnlineIK(snake, RunConfig(hint="test-flat"))
     assert type(ik.hints).__name__ == "AnyChain" and ik.hints.arm is snake
     assert type(OnlineIK(planar, RunConfig(hint="test-flat")).hints).__name__ == "Flat"
-    with pytest.raises(ConfigError, match="'test-spatial-only' is spatial .* planar3 is planar"):
+    with pytest.raises(ConfigError, match="'test-spatial-only' is for spatial arms and planar3 is "
+                                          "planar"):
         OnlineIK(planar, RunConfig(hint="test-spatial-only"))
 
 

@@ -52,7 +52,8 @@ def test_the_default_controller_in_every_bundled_pipe(robot: str) -> None:
 
 
 def test_a_planar_hint_for_a_spatial_arm_is_one_clear_error() -> None:
-    with pytest.raises(ConfigError, match="'fuzzy-paper' is planar .* use the 'path' hint"):
+    with pytest.raises(ConfigError,
+                       match="'fuzzy-paper' is for planar arms .* use the 'path' hint"):
         hintik.OnlineIK(hintik.Arm("spatial7"), RunConfig(hint="fuzzy-paper"))
 
 

@@ -476,10 +476,7 @@ def _components(
     """The controller and hint generator for ``arm``, chosen and refused by the arms they
     declare they serve (``arms``), never by their names."""
     ctrl = controller or make_controller(cfg.controller, **cfg.controller_options)
-    if not arm.served_by(ctrl.arms):
-        note = f" ({ctrl.arms_note})" if ctrl.arms_note else ""
-        raise ConfigError(f"controller {ctrl.name!r} is {ctrl.arms}{note} and {arm.name} is "
-                          f"{arm.kind}")
+    ctrl.check_arm(arm.name, arm.kind)
     hintgen = None
     if ctrl.uses_hint:
         hintgen = hint or hint_for(arm, cfg.hint, **cfg.hint_options)

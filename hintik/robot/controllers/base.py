@@ -145,8 +145,8 @@ class Controller(ABC):
             hint-following controllers stop ``blocked`` rather than leave their cone.
         needs_walls: it receives the walls (map-aware reference only).
         arms: the arms it serves, ``"planar"``, ``"spatial"`` or ``"any"`` (chain);
-            :func:`hintik.robot.online.OnlineIK` refuses it on others, saying
-            ``arms_note`` (why).
+            :meth:`check_arm` (``OnlineIK``, a sweep's plan) refuses it on others, saying
+            ``arms_note`` (why) and ``instead`` (the controller to use there).
     """
 
     name: ClassVar[str] = ""
@@ -155,8 +155,20 @@ class Controller(ABC):
     needs_walls: ClassVar[bool] = False
     arms: ClassVar[str] = "any"
     arms_note: ClassVar[str] = ""
+    instead: ClassVar[str] = ""
     #: attributes holding one row per episode, cut by :meth:`keep`
     per_episode: ClassVar[tuple[str, ...]] = ("theta0",)
+
+    @classmethod
+    def check_arm(cls, arm_name: str, kind: str) -> None:
+        """Raise :class:`ConfigError` (one line) if this controller does not serve the arm
+        ``arm_name`` of ``kind`` (``"planar"`` or ``"spatial"``: :attr:`Arm.kind`)."""
+        if cls.arms in ("any", kind):
+            return
+        note = f" ({cls.arms_note})" if cls.arms_note else ""
+        instead = f": use {cls.instead!r}" if cls.instead else ""
+        raise ConfigError(f"controller {cls.name!r} is for {cls.arms} arms{note} and "
+                          f"{arm_name} is {kind}{instead}")
 
     def use_arm(self, arm: Any) -> None:  # noqa: B027 (an optional hook)
         """Told the arm before :meth:`reset` (for a controller that needs its layout; the

@@ -88,13 +88,16 @@ class HintNN(Controller):
 
 @register
 class HintNNPaper(HintNN):
-    """The network as written in the paper (eqs. 30-40, section 5's eta and alpha)."""
+    """The network as written in the paper (eqs. 30-40, section 5's eta and alpha).
+
+    Planar arms only, as in the paper: a spatial arm is refused (use ``hint-nn``)."""
 
     name = "hint-nn-paper"
     variant: ClassVar[Variant] = "paper"
     arms = "planar"
-    arms_note = ("the paper's method as written is planar: its hints are the fuzzy "
-                 "Tables 1-3, angles in the plane; use hint-nn")
+    arms_note = ("the paper's method as written: its hints are the fuzzy Tables 1-3, "
+                 "angles in the plane")
+    instead = "hint-nn"
 
     def __init__(self, **network: Any) -> None:
         super().__init__(gain=1.0, **network)

@@ -172,7 +172,8 @@ def hint_for(arm: Any, name: str, **options: Any) -> HintGenerator:
     if not arm.served_by(cls.arms):
         if cls.other_arms:
             return hint_for(arm, cls.other_arms, **options)
-        raise ConfigError(f"hint generator {name!r} is {cls.arms} ({cls.arms_note}) and "
+        note = f" ({cls.arms_note})" if cls.arms_note else ""
+        raise ConfigError(f"hint generator {name!r} is for {cls.arms} arms{note} and "
                           f"{arm.name} is {arm.kind}")
     return make_hint(name, arm=arm, **options) if cls.takes_arm else make_hint(name, **options)
 
