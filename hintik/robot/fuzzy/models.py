@@ -55,7 +55,7 @@ __all__ = [
     "paper_defaults",
 ]
 
-FORMAT_NAME = "hintik.robot.fuzzy"
+FORMAT_NAME = "hintik.fuzzy"  # the file format's name (not a module path)
 FORMAT_VERSION = 1
 
 #: Linguistic labels of the seven sets of ``phi_i`` (universe [-120, 120] deg), in order.
