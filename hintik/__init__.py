@@ -52,7 +52,7 @@ _LAZY = {
     "random_tube": "hintik.random_tubes",
     "RandomTubeConfig": "hintik.random_tubes",
     "random_episode": "hintik.random_tubes",
-    "start_pose": "hintik.random_tubes",
+    "start_pose": "hintik.spaces.start_pose",
     "random_pipe": "hintik.spaces.random_pipe",
     "RandomPipeConfig": "hintik.spaces.random_pipe",
     "random_pipe_episode": "hintik.spaces.random_pipe",

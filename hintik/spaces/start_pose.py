@@ -1,4 +1,11 @@
-"""Suggested start poses for a spatial arm in front of a round pipe (issue 14).
+"""Start poses: :func:`start_pose` for any space, and the pipe's and mesh's own search.
+
+:func:`start_pose` is the one public entry point (``hintik.start_pose``): it looks at the
+space's ``kind`` and puts the arm at the mouth of a planar tube
+(:func:`hintik.random_tubes.start_pose`), or in front of a round pipe or a triangle
+mesh duct (below), and always returns radians.
+
+Suggested start poses for a spatial arm in front of a round pipe (issue 14).
 
 The pose puts the arm on its side of the bulkhead, clear of the bulkhead and of the
 opening's rim, with its end-effector ``standoff`` before the mouth on the pipe's axis
@@ -9,6 +16,12 @@ the pipe's own clearance (:func:`~hintik.spaces.pipe_geometry.pipe_clearance`)
 afterwards; :func:`pipe_start_pose` raises :class:`~hintik.errors.PoseError` when no
 guess gives a pose that passes.
 
+A mesh duct (:class:`~hintik.spaces.mesh.Mesh`) needs its ``centerline``: the mouth is
+its first point and the axis its first segment, and the smooth search runs on the round
+pipe of the mesh's diameter around that centerline (the walls near the mouth: the
+bulkhead and the rim); the pose is then checked against the mesh's own triangles
+(:func:`~hintik.spaces.mesh_geometry.mesh_clearance`).
+
 ``scripts/pipe_start_poses.py`` writes these poses into the bundled pipes' files
 (``start_poses``, [deg]).
 """
@@ -17,16 +30,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
 
 from hintik.arm import Arm
 from hintik.errors import PoseError
+from hintik.spaces.mesh_geometry import mesh_clearance
 from hintik.spaces.pipe import Pipe
 from hintik.spaces.pipe_geometry import pipe_clearance, pipe_point_clearance
 
-__all__ = ["StartPoseCheck", "check_start_pose", "pipe_start_pose"]
+__all__ = ["StartPoseCheck", "check_start_pose", "pipe_start_pose", "start_pose"]
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -107,18 +122,42 @@ def _penalty(arm: Arm, theta: torch.Tensor, pipe: Pipe, axis: int, standoff: flo
     return 100 * ee + head + 10 * behind + 10 * wall + 10 * own + 1e-4 * (theta ** 2).sum(-1)
 
 
-def check_start_pose(arm: Arm, pipe: Pipe, theta: torch.Tensor, *, sensor_axis: str = "x",
+def _round(space: Any) -> Pipe:
+    """The round pipe a start pose is searched in: the pipe itself, or for a mesh the pipe
+    of its diameter around its centerline (module docstring)."""
+    if getattr(space, "kind", None) == "pipe":
+        return space  # type: ignore[no-any-return]
+    if getattr(space, "centerline", None) is None:
+        raise PoseError(f"start_pose: mesh {space.name!r} has no centerline (its first point "
+                        "is the mouth: add \"centerline\" to its file)")
+    return Pipe(name=space.name, diameter=float(space.diameter),
+                centerline=np.asarray(space.centerline, dtype=np.float64))
+
+
+def _wall_clearance(space: Any, points: torch.Tensor) -> float:
+    """[m] the certified clearance of the arm ``points`` ``(1, F, 3)`` from the walls of a
+    pipe or of a mesh."""
+    if getattr(space, "kind", None) == "mesh":
+        tri = torch.as_tensor(space.triangles, dtype=points.dtype)[None]
+        return float(mesh_clearance(points, tri, None)[0])
+    c = torch.as_tensor(space.centerline, dtype=points.dtype)[None]
+    return float(pipe_clearance(points, c, None, space.radius)[0])
+
+
+def check_start_pose(arm: Arm, pipe: Any, theta: torch.Tensor, *, sensor_axis: str = "x",
                      standoff: float = 0.03) -> StartPoseCheck:
-    """Measure a start pose ``theta`` ``(n,)`` [rad] in front of ``pipe``."""
+    """Measure a start pose ``theta`` ``(n,)`` [rad] in front of ``pipe`` (a
+    :class:`~hintik.spaces.pipe.Pipe`, or a :class:`~hintik.spaces.mesh.Mesh` with a
+    centerline: its clearance is then from its triangles)."""
+    space, pipe = pipe, _round(pipe)
     th = torch.as_tensor(theta, dtype=torch.float64).reshape(1, -1)
     pts, s, heading = _geometry(arm, th, pipe, _AXES[sensor_axis])
     u = torch.as_tensor(pipe.axis, dtype=torch.float64)
     mouth = torch.as_tensor(pipe.mouth, dtype=torch.float64)
-    c = torch.as_tensor(pipe.centerline, dtype=torch.float64)[None]
     lo, hi = arm.limits()
     return StartPoseCheck(
         behind=float(-s[0, :-1].max()),
-        clearance=float(pipe_clearance(arm.fk(th), c, None, pipe.radius)[0]),
+        clearance=_wall_clearance(space, arm.fk(th)),
         ee_error=float(torch.linalg.vector_norm(pts[0, -1] - (mouth - standoff * u))),
         heading_error=float(torch.arccos(torch.clamp(heading[0] @ u, -1.0, 1.0))),
         within_limits=bool(((th[0] >= lo) & (th[0] <= hi)).all()),
@@ -132,10 +171,12 @@ def _fits(check: StartPoseCheck, margin: float) -> bool:
             and check.heading_error <= math.radians(1.0) and check.self_distance >= margin / 2)
 
 
-def pipe_start_pose(arm: Arm, pipe: Pipe, *, sensor_axis: str = "x", standoff: float = 0.03,
+def pipe_start_pose(arm: Arm, pipe: Any, *, sensor_axis: str = "x", standoff: float = 0.03,
                     margin: float = 0.05, guesses: int = 12, seed: int = 0,
                     max_iter: int = 400) -> np.ndarray:
-    """A start pose [deg] ``(n,)`` for ``arm`` in front of ``pipe`` (module docstring).
+    """A start pose [deg] ``(n,)`` for ``arm`` in front of ``pipe`` (module docstring):
+    a :class:`~hintik.spaces.pipe.Pipe`, or a :class:`~hintik.spaces.mesh.Mesh` with a
+    centerline.
 
     Args:
         sensor_axis: the end link's axis that must point into the pipe (``x``, ``y``, ``z``).
@@ -150,6 +191,7 @@ def pipe_start_pose(arm: Arm, pipe: Pipe, *, sensor_axis: str = "x", standoff: f
     """
     if sensor_axis not in _AXES:
         raise PoseError(f"pipe_start_pose: sensor_axis must be x, y or z, got {sensor_axis!r}")
+    space, pipe = pipe, _round(pipe)
     lo, hi = arm.limits()
     lo = torch.where(torch.isfinite(lo), lo, torch.full_like(lo, -math.pi))
     hi = torch.where(torch.isfinite(hi), hi, torch.full_like(hi, math.pi))
@@ -173,8 +215,56 @@ def pipe_start_pose(arm: Arm, pipe: Pipe, *, sensor_axis: str = "x", standoff: f
         theta = mid + half * torch.tanh(phi)
         cost = _penalty(arm, theta, pipe, axis, standoff, margin)
     for k in torch.argsort(cost).tolist():
-        check = check_start_pose(arm, pipe, theta[k], sensor_axis=sensor_axis, standoff=standoff)
+        check = check_start_pose(arm, space, theta[k], sensor_axis=sensor_axis, standoff=standoff)
         if _fits(check, margin):
             return np.degrees(theta[k].numpy())
     raise PoseError(f"pipe_start_pose: no clear start pose of {arm.name} found in front of "
-                    f"pipe {pipe.name!r} ({guesses} guesses)")
+                    f"{space.kind} {pipe.name!r} ({guesses} guesses)")
+
+
+def start_pose(arm: Arm, space: Any, depth: float | None = None,
+               seed: int | np.random.Generator = 0, **options: Any) -> np.ndarray:
+    """A clear start pose ``(n,)`` [rad] of ``arm`` at the mouth of ``space``, any kind.
+
+    ``depth`` [m] is where the end-effector goes along the space's axis from the mouth
+    (> 0 inside, < 0 outside); the sensor axis points along the axis, into the space.
+
+    * a planar tube (``kind == "planar"``): :func:`hintik.random_tubes.start_pose`
+      (damped least squares from ``seed``-ed random poses, the clearest kept); default
+      depth a quarter of the tube's diameter before the mouth;
+    * a round pipe (``"pipe"``) or a triangle mesh with a centerline (``"mesh"``):
+      :func:`pipe_start_pose` (the arm behind the bulkhead, clear of it and of the
+      rim, ``standoff = -depth``); default depth 0.03 m before the mouth. ``seed`` must
+      be an integer here.
+
+    ``options`` go to that function (planar: ``guess``, ``tries``, ``iters``,
+    ``heading_tol``, ``min_clearance``; pipe and mesh: ``sensor_axis``, ``margin``,
+    ``guesses``, ``max_iter``).
+
+    Example::
+
+        import hintik
+        arm = hintik.Arm("spatial7")
+        pipe = hintik.Space.load("pipe_bend60")        # or a planar tube, or a mesh
+        theta0 = hintik.start_pose(arm, pipe)          # [rad], 0.03 m before the mouth
+        ep = hintik.simulate(arm, pipe, theta0).episode(0)
+
+    Raises:
+        PoseError: no clear pose was found, the space has no centerline (the mouth and
+            the axis come from it), or ``space`` is no space.
+    """
+    kind = getattr(space, "kind", None)
+    if kind == "planar":
+        from hintik.random_tubes import start_pose as tube_start_pose
+
+        d = -float(space.diameter) / 4 if depth is None else float(depth)
+        return tube_start_pose(arm, space, d, seed, **options)
+    if kind in ("pipe", "mesh"):
+        if not isinstance(seed, (int, np.integer)):
+            raise PoseError(f"start_pose: for a {kind} the seed must be an integer, "
+                            f"got {type(seed).__name__}")
+        standoff = 0.03 if depth is None else -float(depth)
+        deg = pipe_start_pose(arm, space, standoff=standoff, seed=int(seed), **options)
+        return np.radians(deg)
+    raise PoseError(f"start_pose: expected a planar space, a pipe or a mesh, got "
+                    f"{type(space).__name__}")
