@@ -1,6 +1,7 @@
 """One episode's result: arrays, status, metrics, and the ``.npz`` file format.
 
-An :class:`Episode` is made by :meth:`hintik.rollout.Rollout.episode`.
+An :class:`Episode` is made by :meth:`hintik.rollout.Rollout.episode`, written by
+:meth:`Episode.to_npz` and read back, every field as it was, by :meth:`Episode.load`.
 """
 
 from __future__ import annotations
@@ -12,10 +13,44 @@ from typing import Any
 
 import numpy as np
 
-from hintik.errors import OutputError
+from hintik.errors import ConfigError, OutputError, shown_path
 from hintik.metrics import EpisodeMetrics
 
 __all__ = ["Episode"]
+
+#: the arrays of the file, one per field of the same name
+_ARRAYS = ("theta", "joints", "target", "hint", "iters", "clearance", "path")
+#: the scalar fields the ``episode`` key holds (with the whole metrics)
+_SCALARS = ("robot", "space", "controller", "hint_name", "psi_e", "ms_per_step")
+
+
+def _text(data: Any, key: str, where: str) -> str:
+    if key not in data.files:
+        raise ConfigError(f"{where}: not a hintik result (no {key!r}; the file holds "
+                          f"{', '.join(sorted(data.files)) or 'nothing'})")
+    return str(data[key][()])
+
+
+def _metrics(saved: dict[str, Any], psi: Any) -> EpisodeMetrics:
+    """The metrics of the ``episode`` key (psi_ratio_max back to an array)."""
+    return EpisodeMetrics(**{**saved, "psi_ratio_max": np.asarray(psi, dtype=float)})
+
+
+def _from_summary(summary: dict[str, Any]) -> tuple[dict[str, Any], EpisodeMetrics]:
+    """The labels and metrics of a file written before the ``episode`` key: from the
+    summary (the largest joint step back from degrees, so to rounding only)."""
+    labels = {"robot": summary["robot"], "space": summary["space"],
+              "controller": summary["controller"], "hint_name": summary["hint"],
+              "psi_e": float(np.radians(summary["psi_e_deg"])),
+              "ms_per_step": float(summary["ms_per_step"])}
+    m = EpisodeMetrics(
+        collided=bool(summary["collided"]), min_clearance=float(summary["min_clearance_m"]),
+        tracking_max=float(summary["tracking_max_m"]),
+        tracking_rms=float(summary["tracking_rms_m"]), depth=float(summary["depth_m"]),
+        max_joint_step=float(np.radians(summary["max_joint_step_deg"])),
+        psi_ratio_max=np.asarray(summary["psi_ratio_max"], dtype=float),
+        steps=int(summary["steps"]))
+    return labels, m
 
 
 @dataclass
@@ -80,8 +115,65 @@ class Episode:
         }
         return json.loads(json.dumps(out, default=float))
 
+    def _fields(self) -> dict[str, Any]:
+        """The scalar fields and the whole metrics, JSON-able and exact (floats as their
+        shortest repr, which reads back to the same double)."""
+        m = asdict(self.metrics)
+        m["psi_ratio_max"] = [float(x) for x in m["psi_ratio_max"]]
+        m["collided"], m["steps"] = bool(m["collided"]), int(m["steps"])
+        for k in ("min_clearance", "tracking_max", "tracking_rms", "depth", "max_joint_step"):
+            m[k] = float(m[k])
+        out: dict[str, Any] = {k: getattr(self, k) for k in _SCALARS}
+        out["psi_e"], out["ms_per_step"] = float(self.psi_e), float(self.ms_per_step)
+        return {**out, "metrics": m}
+
+    @classmethod
+    def load(cls, path: str | Path) -> Episode:
+        """Read a result written by :meth:`to_npz` (``hintik run --out r.npz``).
+
+        Every field comes back as it was written, arrays bit for bit. A file written
+        before the ``episode`` key existed comes back with its labels and metrics read
+        from the summary (``metrics``), the largest joint step to rounding.
+
+        A sweep's results are a table of metrics per episode, not episodes: read them with
+        :func:`hintik.sweeps.read_results`.
+
+        Raises:
+            ConfigError: the file is missing, unreadable, or not a result.
+        """
+        p = Path(path)
+        where = shown_path(p)
+        if p.suffix.lower() == ".parquet" or p.is_dir():
+            raise ConfigError(f"{where}: a sweep's results hold metrics, not the episodes' "
+                              "steps: read them with hintik.sweeps.read_results")
+        try:
+            data = np.load(p, allow_pickle=False)
+        except FileNotFoundError:
+            raise ConfigError(f"{where}: no such file") from None
+        except (OSError, ValueError) as exc:
+            raise ConfigError(f"{where}: not a .npz result ({str(exc).splitlines()[0]})"
+                              ) from None
+        with data:
+            if not hasattr(data, "files"):
+                raise ConfigError(f"{where}: not a .npz result (one array, not an archive)")
+            status, reason = _text(data, "status", where), _text(data, "reason", where)
+            for k in (*_ARRAYS, "frame_names"):
+                if k not in data.files:
+                    _text(data, k, where)  # raises, naming the key
+            arrays = {k: data[k] for k in _ARRAYS}
+            names = [str(n) for n in data["frame_names"]]
+            if "episode" in data.files:
+                labels = json.loads(_text(data, "episode", where))
+                m = labels.pop("metrics")
+                met = _metrics(m, m["psi_ratio_max"])
+            else:
+                labels, met = _from_summary(json.loads(_text(data, "metrics", where)))
+        return cls(**arrays, status=status, reason=reason, metrics=met, frame_names=names,
+                   **labels)
+
     def to_npz(self, path: str | Path) -> Path:
-        """Write the ``.npz`` result (see the README for its keys)."""
+        """Write the ``.npz`` result (see the README for its keys; ``episode`` holds the
+        fields :meth:`load` needs to give the episode back exactly)."""
         p = Path(path)
         try:
             np.savez_compressed(
@@ -97,6 +189,7 @@ class Episode:
                 reason=np.array(self.reason),
                 frame_names=np.array(self.frame_names),
                 metrics=np.array(json.dumps(self.summary())),
+                episode=np.array(json.dumps(self._fields())),
             )
         except OSError as exc:
             raise OutputError(f"{p}: cannot write ({exc.strerror})") from None

@@ -1,4 +1,4 @@
-"""The ``hintik`` command line: run, reproduce, bench, sweep, sweep-report, list.
+"""The ``hintik`` command line: run, plot, reproduce, bench, sweep, sweep-report, list.
 
 One module per command, each adding its subparser (``add_parser``); what they share
 (the parser class, ``--theta0``, the error handling) is :mod:`hintik.cli.common`.
@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from hintik import __version__
 from hintik.cli import bench as _bench
 from hintik.cli import list as _list
+from hintik.cli import plot as _plot
 from hintik.cli import report as _report
 from hintik.cli import reproduce as _reproduce
 from hintik.cli import run as _run
@@ -23,7 +24,7 @@ from hintik.cli.common import Parser, dispatch
 __all__ = ["main"]
 
 #: the commands, in the order ``hintik --help`` lists them
-_COMMANDS = (_run, _reproduce, _bench, _sweep, _report, _list)
+_COMMANDS = (_run, _plot, _reproduce, _bench, _sweep, _report, _list)
 
 
 def _parser() -> argparse.ArgumentParser:
