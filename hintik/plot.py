@@ -176,15 +176,36 @@ def draw_episode(
     return plt.cm.ScalarMappable(norm=norm, cmap=cmap)
 
 
+#: beyond this many joints the profiles are coloured by joint with a colour bar (a legend
+#: of one entry a joint would repeat its colours)
+LEGEND_JOINTS = 10
+
+
 def draw_joint_profiles(ax: Any, ep: Episode) -> None:
     """The joint angles theta (solid) and the hints theta_h (dotted, where any) over the
     control steps on one axes (Figs. 8b-10b), wrapped to (-180, 180] deg, with the first
-    contact marked and a legend below the axes. Shared by the planar and 3-D figures."""
+    contact marked and a legend below the axes. Shared by the planar and 3-D figures.
+
+    Up to :data:`LEGEND_JOINTS` joints, one legend entry a joint; beyond, the lines are
+    coloured by joint number (``plasma``) and a colour bar labelled ``joint`` says which
+    is which."""
     t = np.arange(len(ep.theta))
-    for j in range(ep.theta.shape[1]):
-        (line,) = ax.plot(*_gaps(t, wrap_deg(ep.theta[:, j])), lw=1.2, label=f"theta{j + 1}")
+    n = ep.theta.shape[1]
+    many = n > LEGEND_JOINTS
+    if many:
+        plt = _plt()
+        norm = plt.Normalize(1, n)
+        cmap = plt.get_cmap("plasma")
+    for j in range(n):
+        style: dict[str, Any] = ({"color": cmap(norm(j + 1)), "lw": 0.9} if many
+                                 else {"lw": 1.2, "label": f"theta{j + 1}"})
+        (line,) = ax.plot(*_gaps(t, wrap_deg(ep.theta[:, j])), **style)
         if np.isfinite(ep.hint[:, j]).any():
             ax.plot(*_gaps(t, wrap_deg(ep.hint[:, j])), ":", color=line.get_color(), lw=0.9)
+    if many:
+        bar = ax.figure.colorbar(plt.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax,
+                                 pad=0.02, fraction=0.05)
+        bar.set_label("joint (theta_j: colour)")
     if np.isfinite(ep.hint).any():
         ax.plot([], [], ":", color="0.3", lw=0.9, label="hint theta_h (dotted)")
     k = first_contact(ep)
@@ -194,7 +215,9 @@ def draw_joint_profiles(ax: Any, ep: Episode) -> None:
     ax.set_yticks(range(-180, 181, 60))
     ax.set_xlabel("control step")
     ax.set_ylabel(_WRAPPED)
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=3, frameon=False)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=3,
+                  frameon=False)
     ax.grid(alpha=0.3)
 
 

@@ -60,6 +60,9 @@ __all__ = [
     "wall_quads",
     "snapshot_steps",
     "contact_point_3d",
+    "bend_normal",
+    "projection_axes",
+    "draw_projection",
     "ARM_HTML",
 ]
 
@@ -246,15 +249,51 @@ def _bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return centre - half, centre + half
 
 
-def _view(points: np.ndarray, base: np.ndarray) -> tuple[float, float]:
+def bend_normal(space: Any) -> np.ndarray | None:
+    """``(3,)`` the unit normal of the plane that best fits the space's centerline (the
+    direction it varies least in: the last right singular vector of the centred points),
+    turned up (``z >= 0``); ``None`` where there is no centerline or it is straight (no
+    bend plane)."""
+    c = getattr(space, "centerline", None)
+    if c is None or _kind(space) == "planar":
+        return None
+    c = np.asarray(c, dtype=float)
+    if len(c) < 3:
+        return None
+    _, sv, vt = np.linalg.svd(c - c.mean(0), full_matrices=False)
+    if sv[1] <= 1e-9 * max(float(sv[0]), 1e-300):
+        return None
+    n = vt[-1]
+    return -n if n[2] < 0 or (n[2] == 0 and n[1] < 0) else n
+
+
+#: [deg] the perspective view's tilt off the bend plane's normal (some depth shows)
+_TILT = 20.0
+
+
+def _view(points: np.ndarray, base: np.ndarray, normal: np.ndarray | None = None
+          ) -> tuple[float, float]:
     """``(elevation, azimuth)`` [deg] of a camera on ``points``.
 
-    Elevation: that of the normal of their best-fitting plane (the direction they vary
-    least in), held between 20 and 60 deg so that both the layout and the depth show.
-    Azimuth: broadside to their main horizontal spread, turned 25 deg, from the side of
-    ``base`` (the arm's root), so that the arm stands in front of the space.
+    With a bend plane (``normal``, :func:`bend_normal`): looking along its normal, tilted
+    20 deg up (toward the arm's root ``base`` where the plane is near horizontal), so
+    that the bends show as bends, not tangled over one another. Without one: the elevation that of
+    the normal of the points' best-fitting plane, held between 20 and 60 deg; the azimuth
+    broadside to their main horizontal spread, turned 25 deg, from the side of ``base``.
     """
     x = points - points.mean(0)
+    if normal is not None:
+        up = np.array([0.0, 0.0, 1.0]) - normal[2] * normal
+        if np.linalg.norm(up) > 0.3:  # a steep bend plane: tilt up, the camera above
+            side = up / np.linalg.norm(up)
+        else:  # a flat one: tilt toward the arm's root
+            main = np.linalg.svd(x - (x @ normal)[:, None] * normal, full_matrices=False)[2][0]
+            side = np.cross(normal, main)
+            side = -side if side @ (base - points.mean(0)) < 0 else side
+        tilt = math.radians(_TILT)
+        d = math.cos(tilt) * normal + math.sin(tilt) * side
+        elev = math.degrees(math.asin(float(np.clip(d[2], -1.0, 1.0))))
+        return elev, math.degrees(math.atan2(float(d[1]), float(d[0])))
     n = np.linalg.svd(x, full_matrices=False)[2][-1]
     elev = float(np.clip(np.degrees(np.arcsin(min(1.0, abs(float(n[2]))))), 20.0, 60.0))
     _, v = np.linalg.eigh(x[:, :2].T @ x[:, :2])
@@ -263,6 +302,23 @@ def _view(points: np.ndarray, base: np.ndarray) -> tuple[float, float]:
     side = -side if side @ toward < 0 else side
     azim = float(np.degrees(np.arctan2(side[1], side[0]))) + 25.0
     return elev, azim
+
+
+def projection_axes(space: Any, points: np.ndarray) -> tuple[tuple[int, int], tuple[int, int]]:
+    """The two coordinate planes of the orthographic views, as pairs of axis indices
+    (0 x, 1 y, 2 z): first the one seen along the coordinate axis nearest the bend
+    plane's normal (the plane the bends lie in), then along the next nearest. Without a
+    bend plane, the normal of the best-fitting plane of ``points`` ``(N, 3)``."""
+    n = bend_normal(space)
+    if n is None:
+        n = np.linalg.svd(points - points.mean(0), full_matrices=False)[2][-1]
+    order = [int(i) for i in np.argsort(-np.abs(n), kind="stable")]
+
+    def kept(drop: int) -> tuple[int, int]:
+        a, b = (i for i in range(3) if i != drop)
+        return a, b
+
+    return kept(order[0]), kept(order[1])
 
 
 # ---------------------------------------------------------------- matplotlib
@@ -294,12 +350,36 @@ def _draw_space_3d(ax: Any, space: Any) -> None:
             ax.plot(*w.T, color="0.15", lw=1.4, zorder=1)
 
 
+#: major ticks on the side of the 3-D box that looks longest; the others get fewer in
+#: proportion to how long they look (at least two), so that labels do not run together
+_TICKS = 6
+
+
 def _equal_scales(ax: Any, lo: np.ndarray, hi: np.ndarray) -> None:
     """Limits ``lo``..``hi`` on a box of sides ``hi - lo``: one scale on all axes."""
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
     ax.set_box_aspect(tuple(float(v) for v in hi - lo))
+
+
+def _spaced_ticks(ax: Any, side: np.ndarray, elev: float, azim: float) -> None:
+    """Ticks on each side of the box in proportion to its length as seen from the camera
+    at ``elev``, ``azim`` [deg] (its length times the sine of its angle to the view
+    direction): a side seen end-on gets two ticks, not a pile of labels."""
+    from matplotlib.ticker import FixedLocator, MaxNLocator
+
+    e, a = math.radians(elev), math.radians(azim)
+    d = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+    seen = np.asarray(side, dtype=float) * np.sqrt(np.clip(1.0 - d**2, 0.0, 1.0))
+    lims = (ax.get_xlim(), ax.get_ylim(), ax.get_zlim())
+    for axis, length, (lo, hi) in zip((ax.xaxis, ax.yaxis, ax.zaxis), seen, lims, strict=True):
+        bins = math.floor(_TICKS * float(length) / float(seen.max()))
+        if bins >= 2:
+            axis.set_major_locator(MaxNLocator(nbins=bins, min_n_ticks=2))
+        else:  # seen nearly end-on: a label at either end only
+            ticks = [t for t in MaxNLocator(nbins=2).tick_values(lo, hi) if lo <= t <= hi]
+            axis.set_major_locator(FixedLocator([ticks[0], ticks[-1]]))
 
 
 def draw_episode_3d(ax: Any, ep: Episode, space: Any, *, every: int | None = None,
@@ -343,27 +423,98 @@ def draw_episode_3d(ax: Any, ep: Episode, space: Any, *, every: int | None = Non
     handles, labels = ax.get_legend_handles_labels()
     handles.append(Patch(facecolor=_WALL, alpha=0.4, label=f"{_kind(space)} walls"))
     pts = _drawn_points(ep, space)
-    _equal_scales(ax, *_bounds(pts))
-    ax.view_init(*_view(pts, np.asarray(ep.joints[0, 0], dtype=float)))
+    lo, hi = _bounds(pts)
+    _equal_scales(ax, lo, hi)
+    view = _view(pts, np.asarray(ep.joints[0, 0], dtype=float), bend_normal(space))
+    ax.view_init(*view)
+    _spaced_ticks(ax, hi - lo, *view)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.set_title(_fill(title or episode_title(ep, space), ax), fontsize=_TITLE_PT)
-    ax.legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.06),
+    ax.legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.1),
               ncol=3, frameon=False)
     return plt.cm.ScalarMappable(norm=norm, cmap=cmap)
 
 
-def figure_3d(ep: Episode, space: Any, *, title: str | None = None) -> tuple[Any, Any]:
-    """The figure of :func:`plot_episode_3d`, not saved: ``(figure, 3-D axes)``."""
+def _project_space(ax: Any, space: Any, dims: tuple[int, int]) -> None:
+    """The space seen orthographically along the axis not in ``dims``: a pipe as its
+    wall's generators (every fourth) and rings' outline with the centerline dotted, a
+    mesh as its triangles, planar walls as their segments."""
+    from matplotlib.collections import PolyCollection
+
+    i, j = dims
+    kind = _kind(space)
+    if kind == "pipe":
+        c = np.asarray(space.centerline, dtype=float)
+        tube = tube_surface(c, float(space.radius))
+        for k in range(0, tube.shape[1] - 1, 4):
+            ax.plot(tube[:, k, i], tube[:, k, j], color=_WALL, lw=0.6, alpha=0.45, zorder=1)
+        rim = bulkhead_surface(c[0], c[1] - c[0], float(space.radius))
+        for ring in rim:
+            ax.plot(ring[:, i], ring[:, j], color="0.3", lw=0.8, zorder=1)
+        ax.plot(c[:, i], c[:, j], ":", color="0.45", lw=0.8, zorder=1)
+    elif kind == "mesh":
+        tri = np.asarray(space.vertices, dtype=float)[np.asarray(space.faces, dtype=int)]
+        ax.add_collection(PolyCollection(tri[..., [i, j]], facecolor=_WALL, alpha=0.06,
+                                         edgecolor="0.6", linewidths=0.2, zorder=1))
+    else:
+        for w in np.asarray(space.walls, dtype=float):
+            ax.plot(w[:, i], w[:, j], color="0.15", lw=1.4, zorder=1)
+
+
+def draw_projection(ax: Any, ep: Episode, space: Any, dims: tuple[int, int], *,
+                    every: int | None = None, label: str = "(b)") -> None:
+    """An orthographic view of the run on a 2-D axes: the space (:func:`_project_space`),
+    the arm's snapshots coloured by step as in :func:`draw_episode_3d`, the planned path,
+    the target trail, the base and a collided run's pose at contact, on the coordinate
+    plane ``dims`` (two of 0 x, 1 y, 2 z) at one scale."""
     plt = _plt()
-    fig = plt.figure(figsize=(14, 6.4))
-    gs = fig.add_gridspec(1, 2, width_ratios=[1.5, 1])
-    a = fig.add_subplot(gs[0], projection="3d")
-    b = fig.add_subplot(gs[1])
+    i, j = dims
+    _project_space(ax, space, dims)
+    T = len(ep.theta)
+    norm, cmap = plt.Normalize(0, max(1, T - 1)), plt.get_cmap(_CMAP)
+    path, target = np.asarray(ep.path, dtype=float), np.asarray(ep.target, dtype=float)
+    ax.plot(path[:, i], path[:, j], "--", color=_PATH, lw=1.1, zorder=2)
+    ax.plot(target[:, i], target[:, j], color=_TARGET, lw=1.4, alpha=0.8, zorder=2)
+    for t in snapshot_steps(T, every):
+        q = np.asarray(ep.joints[t], dtype=float)
+        ax.plot(q[:, i], q[:, j], "-o", color=cmap(norm(t)), lw=1.0, ms=1.8, alpha=0.9,
+                zorder=3)
+    b = np.asarray(ep.joints[0, 0], dtype=float)
+    ax.plot(b[i], b[j], "ks", ms=5, zorder=4)
+    k = first_contact(ep)
+    if k is not None:
+        q = np.asarray(ep.joints[k], dtype=float)
+        ax.plot(q[:, i], q[:, j], "-o", color=_CONTACT, lw=1.6, ms=2.2, zorder=5)
+    names = "xyz"
+    seen = names[3 - i - j]
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel(f"{names[i]} [m]")
+    ax.set_ylabel(f"{names[j]} [m]")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{label} orthographic, seen along {seen}", fontsize=_TITLE_PT)
+
+
+def figure_3d(ep: Episode, space: Any, *, title: str | None = None) -> tuple[Any, Any]:
+    """The figure of :func:`plot_episode_3d`, not saved: ``(figure, 3-D axes)``.
+
+    Axes: (a) the perspective view (:func:`draw_episode_3d`) with the step colour bar,
+    (b), (c) two orthographic views (:func:`draw_projection`, planes from
+    :func:`projection_axes`), (d) the joint profiles (with a joint colour bar beyond
+    ten joints)."""
+    plt = _plt()
+    fig = plt.figure(figsize=(18, 7.2))
+    gs = fig.add_gridspec(2, 3, width_ratios=[1.6, 0.9, 1.1])
+    a = fig.add_subplot(gs[:, 0], projection="3d")
+    views = [fig.add_subplot(gs[0, 1]), fig.add_subplot(gs[1, 1])]
+    b = fig.add_subplot(gs[:, 2])
     sm = draw_episode_3d(a, ep, space, title=title)
-    fig.colorbar(sm, ax=a, label="control step (arm snapshots)", shrink=0.6, pad=0.1)
-    profiles_panel(b, ep)
+    fig.colorbar(sm, ax=a, label="control step (arm snapshots)", shrink=0.6, pad=0.14)
+    planes = projection_axes(space, _drawn_points(ep, space))
+    for ax, dims, label in zip(views, planes, ("(b)", "(c)"), strict=True):
+        draw_projection(ax, ep, space, dims, label=label)
+    profiles_panel(b, ep, label="(d)")
     fig.tight_layout()
     return fig, a
 
@@ -515,7 +666,7 @@ def episode_figure_html(ep: Episode, space: Any, *, title: str | None = None,
     box = {f"{a}axis": {"range": [lo[i], hi[i]], "title": f"{a} [m]"}
            for i, a in enumerate("xyz")}
     ratio = (hi - lo) / float((hi - lo).max())
-    elev, azim = np.radians(_view(pts, joints[0, 0]))
+    elev, azim = np.radians(_view(pts, joints[0, 0], bend_normal(space)))
     eye = 2.0 * np.array([np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim),
                           np.sin(elev)])
     head = (title or episode_title(ep, space)).replace("\n", "<br>")

@@ -106,11 +106,20 @@ class Rollout:
             robot=self.arm.name,
             space=space.name,
             controller=self.config.controller,
-            hint_name=self.config.hint if self.hint_used else "none",
+            hint_name=self._hint_label(),
             psi_e=float(self.psi_e[b]),
             frame_names=list(self.arm.frame_names),
             ms_per_step=1e3 * self.wall_s / steps_total,
         )
+
+    def _hint_label(self) -> str:
+        """The hint generator that ran, by its name: ``none`` where none did; for a spatial
+        arm, ``path`` runs as its 3-D form and is named so (``path3d``)."""
+        if not self.hint_used:
+            return "none"
+        if self.config.hint == "path" and not self.arm.is_planar:
+            return "path3d"
+        return self.config.hint
 
     def episodes(self) -> list[Episode]:
         return [self.episode(b) for b in range(self.batch)]

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from independent import link_samples, point_wall_distance
 
 import hintik
 from hintik.errors import PoseError
@@ -18,7 +19,6 @@ from hintik.random_tubes import random_episode
 from hintik.random_tubes import start_pose as tube_start_pose
 from hintik.spaces.mesh import mesh_from_pipe
 from hintik.spaces.random_pipe import random_pipe
-from tests.independent import link_samples, point_wall_distance
 
 
 def _frames(arm: hintik.Arm, theta: np.ndarray) -> np.ndarray:
