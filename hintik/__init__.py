@@ -2,7 +2,8 @@
 
 The method of Assal, Watanabe and Izumi (fuzzy hints + an online-trained hint-input
 network), batched over episodes. Main entry points: :class:`Arm`, :class:`Space`,
-:func:`tube`, :func:`simulate`, :class:`RunConfig`.
+:func:`tube`, :func:`start_pose`, :func:`simulate`, :class:`RunConfig`,
+:meth:`Episode.load`.
 """
 
 from __future__ import annotations

@@ -156,6 +156,7 @@ def test_plot_command_writes_3d_figures_and_pages(pipe_ep: Episode, tmp_path: Pa
     (["RES", "planar3-bend45L", "f.xyz"], "unknown image type"),
     (["RES", "planar3-bend45L", "no/such/dir/f.png"], "does not exist"),
     (["RES"], "arguments are required"),
+    (["results.parquet", "planar3-bend45L", "f.png"], "read_results"),
 ])
 def test_plot_command_bad_input_is_one_line_and_exit_2(
         planar_ep: Episode, tmp_path: Path, capsys: pytest.CaptureFixture[str],
