@@ -25,7 +25,8 @@ def _cmd_plot(a: argparse.Namespace) -> int:
     else:
         check_image_type(out)
     if out.is_dir() or not out.parent.is_dir():
-        raise OutputError(f"{out}: {'is a folder' if out.is_dir() else 'its folder does not exist'}")
+        why = "is a folder" if out.is_dir() else "its folder does not exist"
+        raise OutputError(f"{out}: {why}")
     ep = Episode.load(a.result)
     space = Space.load(a.space)
     if html:
