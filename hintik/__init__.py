@@ -2,7 +2,8 @@
 
 The method of Assal, Watanabe and Izumi (fuzzy hints + an online-trained hint-input
 network), batched over episodes. Main entry points: :class:`Arm`, :class:`Space`,
-:func:`tube`, :func:`simulate`, :class:`RunConfig`.
+:func:`tube`, :func:`start_pose`, :func:`simulate`, :class:`RunConfig`,
+:meth:`Episode.load`.
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ _LAZY = {
     "random_tube": "hintik.sim.spaces.random_tube",
     "RandomTubeConfig": "hintik.sim.spaces.random_tube",
     "random_episode": "hintik.sim.spaces.random_tube",
-    "start_pose": "hintik.sim.spaces.random_tube",
+    "start_pose": "hintik.sim.spaces.start_pose",
     "random_pipe": "hintik.sim.spaces.random_pipe",
     "RandomPipeConfig": "hintik.sim.spaces.random_pipe",
     "random_pipe_episode": "hintik.sim.spaces.random_pipe",
