@@ -44,6 +44,7 @@ _LAZY = {
     "Candidate": "hintik.robot.guard",
     "measured_scan": "hintik.robot.online",
     "RunConfig": "hintik.robot.config",
+    "Safety": "hintik.robot.config",
     "Rollout": "hintik.sim.loop",
     "SensorConfig": "hintik.robot.scan",
     "PlannerConfig": "hintik.robot.planner",

@@ -29,7 +29,7 @@ from hintik.errors import OutputError, SpaceError
 from hintik.plot import episode_title, plot_episode, plot_example32
 from hintik.plot3d import plot_episode_3d
 from hintik.robot.arm import Arm
-from hintik.robot.config import RunConfig
+from hintik.robot.config import RunConfig, Safety
 from hintik.robot.planner import PlannerConfig
 from hintik.sim.example32 import PAPER_CASES, PAPER_OUTPUTS, run_example32
 from hintik.sim.loop import simulate
@@ -56,7 +56,7 @@ def as_written_config() -> RunConfig:
         controller="hint-nn-paper",
         hint="fuzzy-paper",
         planner=PlannerConfig(kind="bisector"),
-        guard=False,
+        safety=Safety(guard=False),
     ).without_safety()
 
 

@@ -37,8 +37,8 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     import torch
 
     from hintik.machine import check_device
+    from hintik.robot.config import RunConfig, Safety
     from hintik.robot.planner import PlannerConfig
-    from hintik.sim.loop import RunConfig
     from hintik.sim.sensor import SensorConfig
     from hintik.timing import DTYPES, bench
 
@@ -55,7 +55,7 @@ def _cmd_bench(a: argparse.Namespace) -> int:
         seed=a.seed,
         planner=PlannerConfig(kind=a.planner),
         sensor=SensorConfig(axis=a.sensor_axis),
-        guard=not a.no_guard,
+        safety=Safety(guard=not a.no_guard),
     ), {"seed": "--seed"})
     arm, space, th = episode_inputs(a)
     res = bench(arm, space, np.asarray(th), cfg, batch=a.batch, steps=a.steps, device=a.device,

@@ -176,13 +176,14 @@ class Setup:
         """The shared setup; ``limits``: a user's, checked after hintik's own."""
         a_len = torch.tensor(arm.link_lengths, dtype=dtype, device=dev)
         lo, hi = arm.limits(dtype, dev)
-        if cfg.guard:
+        s = cfg.safety
+        if s.guard:
             guard = Guard.standard(
-                max_step=cfg.max_joint_step, tol=cfg.tracking_tol, lower=lo, upper=hi,
-                cone_margin=cfg.cone_margin if ctrl.guarded else None,
-                seen_clearance=(cfg.sensor.max_range * cfg.sensor.step if cfg.scan_memory
+                max_step=s.max_joint_step, tol=s.tracking_tol, lower=lo, upper=hi,
+                cone_margin=s.cone_margin if ctrl.guarded else None,
+                seen_clearance=(cfg.sensor.max_range * cfg.sensor.step if s.scan_memory
                                 else None), planar=arm.is_planar, extra=limits,
-                backoff=cfg.backoff)
+                backoff=s.backoff)
         else:
             guard = Guard.unguarded(extra=limits)
         return cls(

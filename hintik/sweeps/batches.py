@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hintik.errors import ConfigError, HintikError
+from hintik.robot.config import Safety
 from hintik.robot.controllers import CONTROLLERS, make_controller
 from hintik.robot.hints import make_hint
 from hintik.robot.planner import PlannerConfig
@@ -135,11 +136,10 @@ def _run_config(shared: Mapping[str, Any], each: Sequence[Mapping[str, Any]], wh
             entrance=s["run.entrance"],
             entrance_tol=s["run.entrance_tol"],
             entrance_steps=s["run.entrance_steps"],
-            max_joint_step=math.radians(s["run.max_joint_step_deg"]),
-            tracking_tol=s["run.tracking_tol"],
-            cone_margin=s["run.cone_margin"],
             hysteresis=s["run.hysteresis"],
-            guard=s["run.guard"],
+            safety=Safety(max_joint_step=math.radians(s["run.max_joint_step_deg"]),
+                          tracking_tol=s["run.tracking_tol"], cone_margin=s["run.cone_margin"],
+                          guard=s["run.guard"]),
         )
         make_controller(cfg.controller, **cfg.controller_options)
         if s["hint"] is not None:
