@@ -150,3 +150,268 @@ def segment_distance2(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.nda
     d2 = np.minimum(np.minimum(pt(p0, q0, q1), pt(p1, q0, q1)),
                     np.minimum(pt(q0, p0, p1), pt(q1, p0, p1)))
     return np.where(cross, 0.0, d2)
+
+
+# ------------------------------------------------------------------ a judge of its own
+# Everything below recomputes what a controller is judged by (contact, clearance, depth)
+# from the URDF text, the recorded joint angles and the space's own data (wall segments,
+# a centre line and a radius, triangles), with no hintik module: forward kinematics in
+# numpy from the XML, closed-form point-segment distances, trimesh's proximity query.
+
+
+def _rpy(r: float, p: float, y: float) -> np.ndarray:
+    """The URDF rotation ``Rz(y) Ry(p) Rx(r)``."""
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+@dataclass
+class Chain:
+    """A serial chain read from URDF text: per frame after the root, its joint's origin
+    ``(4, 4)``, unit axis ``(3,)`` and type (``fixed``, ``revolute``, ``continuous``,
+    ``prismatic``)."""
+
+    origins: list[np.ndarray]
+    axes: list[np.ndarray]
+    types: list[str]
+
+    @property
+    def movable(self) -> list[int]:
+        """Index (into the frames after the root) of every movable joint, chain order."""
+        return [k for k, t in enumerate(self.types) if t != "fixed"]
+
+
+def urdf_chain(urdf: str | bytes, frame_names: list[str]) -> Chain:
+    """The joints linking consecutive ``frame_names`` (root first) in the URDF text."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.fromstring(urdf)
+    by_pair = {(j.find("parent").get("link"), j.find("child").get("link")): j
+               for j in root.iter("joint")}
+    origins, axes, types = [], [], []
+    for a, b in zip(frame_names[:-1], frame_names[1:], strict=True):
+        j = by_pair[(a, b)]
+        o = j.find("origin")
+        xyz = [float(v) for v in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()]
+        rpy = [float(v) for v in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
+        T = np.eye(4)
+        T[:3, :3] = _rpy(*rpy)
+        T[:3, 3] = xyz
+        ax = j.find("axis")
+        u = np.array([float(v) for v in (ax.get("xyz") if ax is not None else "1 0 0").split()])
+        origins.append(T)
+        axes.append(u / np.linalg.norm(u))
+        types.append(j.get("type"))
+    return Chain(origins, axes, types)
+
+
+def chain_points(chain: Chain, theta: np.ndarray) -> np.ndarray:
+    """``(K, F, 3)`` frame origins of configurations ``theta`` ``(K, n)`` (root at 0)."""
+    K = len(theta)
+    T = np.broadcast_to(np.eye(4), (K, 4, 4)).copy()
+    out = [T[:, :3, 3].copy()]
+    j = 0
+    for origin, u, kind in zip(chain.origins, chain.axes, chain.types, strict=True):
+        T = T @ origin
+        if kind != "fixed":
+            q = theta[:, j]
+            j += 1
+            M = np.broadcast_to(np.eye(4), (K, 4, 4)).copy()
+            if kind == "prismatic":
+                M[:, :3, 3] = q[:, None] * u
+            else:  # Rodrigues about u
+                k = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
+                M[:, :3, :3] = (np.eye(3) + np.sin(q)[:, None, None] * k
+                                + (1 - np.cos(q))[:, None, None] * (k @ k))
+            T = T @ M
+        out.append(T[:, :3, 3].copy())
+    return np.stack(out, 1)
+
+
+def sweep_radii(chain: Chain, joints: np.ndarray) -> np.ndarray:
+    """``(n,)`` [m] how far a point of the arm moves at most per radian of each joint:
+    the length of the links after it (their sum bounds the distance from the joint's
+    axis, which passes through its frame origin, to any later point); 1 per metre for a
+    prismatic joint. ``joints`` ``(F, 3)`` is any pose (a revolute chain's links keep
+    their lengths)."""
+    seg = np.linalg.norm(np.diff(joints, axis=0), axis=-1)
+    return np.array([1.0 if chain.types[k] == "prismatic" else seg[k + 1:].sum()
+                     for k in chain.movable])
+
+
+def planar_pose_clearance(joints: np.ndarray, walls: np.ndarray) -> np.ndarray:
+    """``(K,)`` [m] exact distance between the links of poses ``(K, F, 3)`` and the wall
+    segments ``(W, 2, 3)`` (all in z = 0): closed-form 2-D segment-segment distances."""
+    p0 = joints[:, :-1, None, :2]
+    p1 = joints[:, 1:, None, :2]
+    d2 = segment_distance2(p0, p1, walls[None, None, :, 0, :2], walls[None, None, :, 1, :2])
+    return np.sqrt(d2.reshape(len(joints), -1).min(-1))
+
+
+def pipe_point_clearance(x: np.ndarray, centerline: np.ndarray, radius: float) -> np.ndarray:
+    """``(N,)`` [m] clearance of points ``(N, 3)`` in a round pipe (a lower bound of their
+    distance to the solid, <= 0 in it), from the pipe's definition: past the bulkhead
+    (the plane through the mouth normal to the first leg) the free space is within
+    ``radius`` of the centre line, so ``radius - dist(x, centre line)``; the bulkhead's
+    face is the annulus beyond ``radius`` around the mouth, the distance to it is
+    taken too (before the plane it is all there is near the mouth)."""
+    a, b = centerline[:-1], centerline[1:]
+    ab = b - a
+    t = np.clip(((x[:, None] - a) * ab).sum(-1) / (ab * ab).sum(-1), 0.0, 1.0)
+    rho = np.linalg.norm(x[:, None] - (a + t[..., None] * ab), axis=-1).min(-1)
+    u = ab[0] / np.linalg.norm(ab[0])
+    v = x - centerline[0]
+    s = v @ u
+    radial = np.linalg.norm(v - s[:, None] * u, axis=-1)
+    face = np.where(radial >= radius, np.abs(s), np.hypot(s, radius - radial))
+    return np.where(s >= 0, np.minimum(radius - rho, face), face)
+
+
+def mesh_point_distance(x: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``(N,)`` [m] unsigned distance of points ``(N, 3)`` to the triangles (trimesh's
+    closest-point query, not hintik's kernel)."""
+    import trimesh
+
+    m = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+    _, dist, _ = trimesh.proximity.closest_point(m, x)
+    return np.asarray(dist)
+
+
+@dataclass
+class Judged:
+    """An episode's contacts and clearances by the judge (:func:`judge_episode`).
+
+    Attributes:
+        pose: ``(T+1,)`` [m] the sampled clearance of each recorded pose: an upper bound
+            of the true one, which lies within ``pose_slack`` below it.
+        pose_slack: [m] half the link sample spacing (0 for the exact planar distance).
+        lower: ``(T,)`` [m] a certified lower bound of the clearance over the motion
+            into each step (joint angles interpolated linearly, as the loop moves).
+        upper: ``(T,)`` [m] the smallest sampled clearance on that motion (an upper bound
+            of its minimum).
+        slack: [m] ``upper - lower`` at most (the samples' spacing in time and along the
+            links).
+    """
+
+    pose: np.ndarray
+    pose_slack: float
+    lower: np.ndarray
+    upper: np.ndarray
+    slack: float
+
+
+def judge_episode(urdf: str | bytes, frame_names: list[str], theta: np.ndarray,
+                  joints: np.ndarray, clearance_of, *, substeps: int = 8,
+                  point_slack=None) -> Judged:
+    """Judge a recorded episode: its poses ``joints`` ``(T+1, F, 3)`` and the motions
+    between them, ``theta`` ``(T+1, n)`` interpolated linearly in ``substeps`` steps.
+
+    ``clearance_of(poses (K, F, 3)) -> (K,)`` is the kind's pose clearance (sampled or
+    exact); ``point_slack(poses) -> float`` how far below it the true value may lie (0
+    when omitted). The judge's own kinematics must reproduce the recorded joints (to
+    1e-9 m), or it raises. Between two poses evaluated every point moves at most
+    ``delta = sum_j |dtheta_j| r_j / substeps`` (:func:`sweep_radii`), so the clearance
+    in between is at least the smaller one's lower bound less ``delta / 2``.
+    """
+    chain = urdf_chain(urdf, frame_names)
+    mine = chain_points(chain, theta)
+    gap = np.abs(mine - joints).max()
+    if gap > 1e-9:
+        raise ValueError(f"the judge's kinematics miss the recorded joints by {gap:.3g} m")
+    pose = clearance_of(joints)
+    ps = 0.0 if point_slack is None else float(point_slack(joints))
+    T = len(theta) - 1
+    if T == 0:
+        return Judged(pose, ps, np.zeros(0), np.zeros(0), ps)
+    s = np.arange(1, substeps) / substeps
+    mids = theta[:-1, None] + s[None, :, None] * (theta[1:] - theta[:-1])[:, None]
+    c_mid = clearance_of(chain_points(chain, mids.reshape(-1, theta.shape[1])))
+    c = np.concatenate([pose[:-1, None], c_mid.reshape(T, -1), pose[1:, None]], 1)
+    delta = (np.abs(np.diff(theta, axis=0)) * sweep_radii(chain, joints[0])).sum(-1)
+    lower = c.min(1) - ps - delta / substeps / 2
+    return Judged(pose, ps, lower, c.min(1), float(ps + delta.max() / substeps / 2))
+
+
+def link_point_clearance(point_clearance, per_link: int):
+    """A pose clearance ``(K, F, 3) -> (K,)`` from a point clearance ``(N, 3) -> (N,)``:
+    the smallest over ``per_link + 1`` points spread along every link; and its slack
+    ``(K, F, 3) -> float``, half the largest sample spacing (the point clearance is
+    1-Lipschitz)."""
+    def pose(joints: np.ndarray) -> np.ndarray:
+        pts = link_samples(joints, per_link)
+        return point_clearance(pts.reshape(-1, 3)).reshape(pts.shape[:-1]).min(-1)
+
+    return pose, lambda joints: sample_slack(joints, per_link)
+
+
+def depth_along_centerline(centerline: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """``(N,)`` [m] arc length of each point's projection on the centre line (its nearest
+    point; the first leg extended back past the mouth, the last one past the end)."""
+    best = np.full(len(points), np.inf)
+    depth = np.zeros(len(points))
+    start = 0.0
+    last = len(centerline) - 2
+    for k, (a, b) in enumerate(zip(centerline[:-1], centerline[1:], strict=True)):
+        L = float(np.linalg.norm(b - a))
+        t = (points - a) @ (b - a) / L**2
+        t = np.clip(t, -np.inf if k == 0 else 0.0, np.inf if k == last else 1.0)
+        d = np.linalg.norm(points - (a + t[:, None] * (b - a)), axis=-1)
+        nearer = d < best
+        best = np.where(nearer, d, best)
+        depth = np.where(nearer, start + t * L, depth)
+        start += L
+    return depth
+
+
+def episode_depth(centerline: np.ndarray, ee: np.ndarray) -> float:
+    """[m] how deep the end-effector went along the centre line from where it started."""
+    d = depth_along_centerline(centerline, ee)
+    return float(d.max() - d[0])
+
+
+#: [m] float64 round-off allowed between two exact computations of one distance
+EXACT = 1e-9
+
+
+def assert_judged(ep, urdf: str | bytes, clearance_of, *, point_slack=None,
+                  kernel_slack=None, substeps: int = 8) -> Judged:
+    """Check a recorded episode (a :class:`hintik.Episode`, read for its arrays only)
+    against the judge (:func:`judge_episode`); raises AssertionError where they differ.
+
+    * ``clearance[t]`` (t >= 1) is the least clearance hintik evaluated on the motion
+      into step t (its ends and any bisection points): at most the judge's clearance
+      of either end, at least the judge's certified lower bound on the motion less
+      ``kernel_slack(joints (F, 3))``, how far hintik's own clearance of a pose may lie
+      below the true one (0 for an exact kernel); ``clearance[0]`` that of the start;
+    * an episode not ``collided`` is certified clear by the judge on every motion; a
+      ``collided`` one comes within the judge's slack of a wall on its last motion;
+    * ``metrics.min_clearance`` is the least ``clearance[t]``.
+    """
+    j = judge_episode(urdf, ep.frame_names, ep.theta, ep.joints, clearance_of,
+                      substeps=substeps, point_slack=point_slack)
+    c = ep.clearance
+    ks = 0.0 if kernel_slack is None else float(kernel_slack(ep.joints))
+    assert j.pose[0] - j.pose_slack - ks - EXACT <= c[0] <= j.pose[0] + EXACT, (c[0], j.pose[0])
+    if len(c) > 1:
+        over = c[1:] - np.minimum(j.pose[:-1], j.pose[1:])
+        assert over.max() <= EXACT, ("above the judge", int(over.argmax()) + 1, over.max())
+        under = (j.lower - ks) - c[1:]
+        assert under.max() <= EXACT, ("below the judge", int(under.argmax()) + 1, under.max())
+    assert ep.metrics.min_clearance == c.min()
+    if ep.status == "collided":
+        assert ep.metrics.collided
+        assert j.upper[-1] <= j.slack + EXACT, ("no contact", j.upper[-1], j.slack)
+    else:
+        assert not ep.metrics.collided
+        low = min(j.pose[0] - j.pose_slack, j.lower.min(initial=np.inf))
+        assert low > 0, ("not certified clear", low, j.slack)
+    return j
+
+
+def assert_depth(ep, centerline: np.ndarray) -> float:
+    """Check ``ep.metrics.depth`` against :func:`episode_depth` of its end-effector."""
+    want = episode_depth(centerline, ep.joints[:, -1])
+    assert abs(ep.metrics.depth - want) <= EXACT, (ep.metrics.depth, want)
+    return want
