@@ -268,7 +268,7 @@ def test_a_run_that_goes_wrong_exits_0_with_a_truthful_status(tmp_path: Path, ca
             assert np.all(np.isfinite(z[key])), key
 
 
-def test_a_run_with_a_plot(tmp_path: Path, capsys) -> None:
+def test_a_run_with_a_plot(tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("matplotlib")
     straight = {
         "name": "straight",
@@ -277,12 +277,27 @@ def test_a_run_with_a_plot(tmp_path: Path, capsys) -> None:
     }
     space = write(tmp_path, "straight.json", json.dumps(straight))
     plot = tmp_path / "r.png"
+    import hintik.plot
+
+    figs, save = [], hintik.plot._save
+    monkeypatch.setattr(hintik.plot, "_save", lambda fig, path: (figs.append(fig),
+                                                                 save(fig, path))[1])
     rc, out, err = run_cli(
         capsys, "run", "planar3", space, "--theta0=30,-60,30", "--controller", "pinv",
         "--plot", str(plot),
     )  # fmt: skip
     assert rc == 0, err
-    assert "blocked (reach)" in out and plot.stat().st_size > 0
+    assert "blocked (reach)" in out and plot.read_bytes().startswith(b"\x89PNG")
+    # what is drawn: the file's two walls, and the arm first at the start pose, by hand
+    # (planar3: three 1 m links, absolute angles 30, -30 and 0 deg)
+    ax = figs[0].axes[0]
+    lines = [np.asarray(ln.get_xydata()) for ln in ax.lines]
+    for w in straight["walls"]:
+        assert any(xy.shape == (2, 2) and np.allclose(xy, w) for xy in lines), w
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    start = [[0, 0], [0, 0], [c, s], [2 * c, 0], [2 * c + 1, 0]]
+    arm = [xy for xy in lines if xy.shape == (5, 2)]
+    assert np.allclose(arm[0], start, atol=1e-12)
 
 
 def test_subprocess_bad_input_exits_2_without_traceback(tmp_path: Path) -> None:

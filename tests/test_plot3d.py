@@ -269,11 +269,20 @@ def test_plot_episode_3d_unwritable_or_unknown_type(tmp_path: Path) -> None:
         plot_episode_3d(REACH, PIPE, tmp_path / "r.docx")
 
 
-def test_a_run_of_one_state_draws(tmp_path: Path) -> None:
+def test_a_run_of_one_state_draws(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """An episode stopped before its first step (T = 0) still has a figure and a page."""
     pytest.importorskip("plotly")
+    import hintik.plot3d
+
     ep = _episode(_reach()[:1], np.full(1, 0.04))
-    assert plot_episode_3d(ep, PIPE, tmp_path / "r.png").stat().st_size > 0
+    figs, save = [], hintik.plot3d._save
+    monkeypatch.setattr(hintik.plot3d, "_save", lambda fig, path: (figs.append(fig),
+                                                                   save(fig, path))[1])
+    assert plot_episode_3d(ep, PIPE, tmp_path / "r.png").read_bytes().startswith(MAGIC["png"])
+    ax = figs[0].axes[0]
+    arm = [np.stack(ln.get_data_3d(), 1) for ln in ax.lines if ln.get_marker() == "o"
+           and len(ln.get_data_3d()[0]) == 4]
+    assert len(arm) == 1 and np.allclose(arm[0], ep.joints[0])  # the one pose, as given
     fig = episode_figure_html(ep, PIPE)
     assert [f.name for f in fig.frames] == ["0"] and len(fig.layout.sliders[0].steps) == 1
 
@@ -403,16 +412,33 @@ def test_page_in_a_headless_browser(tmp_path: Path) -> None:
     assert label == "control step 0"  # the slider follows the animation
 
 
-def test_hintik_run_draws_a_spatial_run_in_3d_and_writes_the_page(tmp_path: Path, capsys) -> None:
+def test_hintik_run_draws_a_spatial_run_in_3d_and_writes_the_page(
+        tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch) -> None:
     """``hintik run snake PIPE --plot --html``: the 3-D figure (not the planar one) and the
     page, from the pipe's suggested start pose; a bad suffix is refused before the run."""
+    import hintik.plot3d
     from hintik.cli import main
 
     png, page = tmp_path / "s.png", tmp_path / "s.html"
+    figs, save = [], hintik.plot3d._save
+    monkeypatch.setattr(hintik.plot3d, "_save", lambda fig, path: (figs.append(fig),
+                                                                   save(fig, path))[1])
     assert main(["run", "snake", "pipe_bend30", "--max-steps", "20", "--plot", str(png),
                  "--html", str(page)]) == 0
     text = page.read_text()
-    assert png.stat().st_size > 20_000 and "control step" in text
+    assert png.read_bytes().startswith(MAGIC["png"]) and "control step" in text
+    # the 3-D figure (not the planar one): the snake's 35 frames, the first snapshot at
+    # the pipe's suggested start pose, by forward kinematics written apart from hintik's
+    import independent
+
+    ax = figs[0].axes[0]
+    assert ax.name == "3d"
+    arm = [np.stack(ln.get_data_3d(), 1) for ln in ax.lines if ln.get_marker() == "o"
+           and len(ln.get_data_3d()[0]) == 35]
+    snake = hintik.Arm("snake")
+    chain = independent.urdf_chain(Path(snake.source).read_text(), snake.frame_names)
+    th0 = np.radians(hintik.Space.load("pipe_bend30").start_poses["snake"])
+    assert np.allclose(arm[0], independent.chain_points(chain, th0[None])[0], atol=1e-9)
     assert text.count("\"traces\":[") >= 10  # a frame per recorded step (21 here)
     capsys.readouterr()
     assert main(["run", "snake", "pipe_bend30", "--plot", str(tmp_path / "s.xyz")]) == 2
