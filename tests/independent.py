@@ -302,11 +302,17 @@ class Judged:
     slack: float
 
 
+def _chunked(fn, poses: np.ndarray, rows: int = 128) -> np.ndarray:
+    parts = [fn(poses[k:k + rows]) for k in range(0, len(poses), rows)]
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
 def judge_episode(urdf: str | bytes, frame_names: list[str], theta: np.ndarray,
                   joints: np.ndarray, clearance_of, *, substeps: int = 8,
-                  point_slack=None) -> Judged:
+                  point_slack=None, max_move: float | None = None) -> Judged:
     """Judge a recorded episode: its poses ``joints`` ``(T+1, F, 3)`` and the motions
-    between them, ``theta`` ``(T+1, n)`` interpolated linearly in ``substeps`` steps.
+    between them, ``theta`` ``(T+1, n)`` interpolated linearly in ``substeps`` steps
+    (``max_move`` [m]: as many, up to 64, as keep ``delta`` below it).
 
     ``clearance_of(poses (K, F, 3)) -> (K,)`` is the kind's pose clearance (sampled or
     exact); ``point_slack(poses) -> float`` how far below it the true value may lie (0
@@ -320,16 +326,18 @@ def judge_episode(urdf: str | bytes, frame_names: list[str], theta: np.ndarray,
     gap = np.abs(mine - joints).max()
     if gap > 1e-9:
         raise ValueError(f"the judge's kinematics miss the recorded joints by {gap:.3g} m")
-    pose = clearance_of(joints)
+    pose = _chunked(clearance_of, joints)
     ps = 0.0 if point_slack is None else float(point_slack(joints))
     T = len(theta) - 1
     if T == 0:
         return Judged(pose, ps, np.zeros(0), np.zeros(0), ps)
+    delta = (np.abs(np.diff(theta, axis=0)) * sweep_radii(chain, joints[0])).sum(-1)
+    if max_move is not None:
+        substeps = int(np.clip(np.ceil(delta.max() / max_move), 1, 64))
     s = np.arange(1, substeps) / substeps
     mids = theta[:-1, None] + s[None, :, None] * (theta[1:] - theta[:-1])[:, None]
-    c_mid = clearance_of(chain_points(chain, mids.reshape(-1, theta.shape[1])))
+    c_mid = _chunked(clearance_of, chain_points(chain, mids.reshape(-1, theta.shape[1])))
     c = np.concatenate([pose[:-1, None], c_mid.reshape(T, -1), pose[1:, None]], 1)
-    delta = (np.abs(np.diff(theta, axis=0)) * sweep_radii(chain, joints[0])).sum(-1)
     lower = c.min(1) - ps - delta / substeps / 2
     return Judged(pose, ps, lower, c.min(1), float(ps + delta.max() / substeps / 2))
 
@@ -376,7 +384,8 @@ EXACT = 1e-9
 
 
 def assert_judged(ep, urdf: str | bytes, clearance_of, *, point_slack=None,
-                  kernel_slack=None, substeps: int = 8) -> Judged:
+                  kernel_slack=None, substeps: int = 8, max_move: float | None = None
+                  ) -> Judged:
     """Check a recorded episode (a :class:`hintik.Episode`, read for its arrays only)
     against the judge (:func:`judge_episode`); raises AssertionError where they differ.
 
@@ -390,7 +399,7 @@ def assert_judged(ep, urdf: str | bytes, clearance_of, *, point_slack=None,
     * ``metrics.min_clearance`` is the least ``clearance[t]``.
     """
     j = judge_episode(urdf, ep.frame_names, ep.theta, ep.joints, clearance_of,
-                      substeps=substeps, point_slack=point_slack)
+                      substeps=substeps, point_slack=point_slack, max_move=max_move)
     c = ep.clearance
     ks = 0.0 if kernel_slack is None else float(kernel_slack(ep.joints))
     assert j.pose[0] - j.pose_slack - ks - EXACT <= c[0] <= j.pose[0] + EXACT, (c[0], j.pose[0])
@@ -415,3 +424,40 @@ def assert_depth(ep, centerline: np.ndarray) -> float:
     want = episode_depth(centerline, ep.joints[:, -1])
     assert abs(ep.metrics.depth - want) <= EXACT, (ep.metrics.depth, want)
     return want
+
+
+#: hintik's pipe clearance samples 33 points per link and subtracts half their spacing,
+#: so its value of a pose may lie that far below the true one
+PIPE_KERNEL_SAMPLES = 33
+
+
+def judges_for(space, per_link: int = 200) -> dict:
+    """The keyword arguments of :func:`assert_judged` for a space, read from its data:
+    wall segments (exact planar distances), a centre line and a diameter (the round
+    pipe), or vertices and faces (trimesh's distances)."""
+    kind = getattr(space, "kind", "planar")
+    if kind == "planar":
+        return {"clearance_of": lambda poses: planar_pose_clearance(poses, space.walls)}
+    if kind == "pipe":
+        pose, slack = link_point_clearance(
+            lambda x: pipe_point_clearance(x, space.centerline, space.diameter / 2), per_link)
+        return {"clearance_of": pose, "point_slack": slack,
+                "kernel_slack": lambda q: sample_slack(q, PIPE_KERNEL_SAMPLES - 1)}
+    pose, slack = link_point_clearance(
+        lambda x: mesh_point_distance(x, space.vertices, space.faces), per_link)
+    return {"clearance_of": pose, "point_slack": slack}
+
+
+def assert_rollout(r, *, per_link: int = 200, **kw) -> list[Judged]:
+    """:func:`assert_judged` and :func:`assert_depth` (where the space has a centre line)
+    on every episode of a rollout (a :class:`hintik.rollout.Rollout`)."""
+    from pathlib import Path
+
+    urdf = Path(r.arm.source).read_text()
+    out = []
+    for b, sp in enumerate(r.spaces):
+        ep = r.episode(b)
+        out.append(assert_judged(ep, urdf, **judges_for(sp, per_link), **kw))
+        if getattr(sp, "centerline", None) is not None:
+            assert_depth(ep, sp.centerline)
+    return out

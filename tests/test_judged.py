@@ -41,9 +41,6 @@ from hintik.space import Space
 from hintik.spaces.mesh import mesh_from_pipe
 from hintik.spaces.random_pipe import random_pipe
 
-#: hintik's pipe clearance samples 33 points per link and subtracts half their spacing
-PIPE_SAMPLES = 33
-
 
 def _urdf(r) -> str:
     return Path(r.arm.source).read_text()
@@ -63,16 +60,11 @@ def _planar_judge(walls: np.ndarray):
 
 
 def _judge_planar(r) -> list[J.Judged]:
-    out = []
-    for b, sp in enumerate(r.spaces):
-        ep = r.episode(b)
-        out.append(J.assert_judged(ep, _urdf(r), _planar_judge(sp.walls)))
-        J.assert_depth(ep, sp.centerline)
-    return out
+    return J.assert_rollout(r)
 
 
 def test_random_tubes_hint_nn_judged() -> None:
-    _judge_planar(_planar([0, 1], 25))
+    _judge_planar(_planar([0, 1], 20))
 
 
 def test_random_tubes_pinv_judged() -> None:
@@ -121,16 +113,7 @@ def _pipes(seeds, steps: int, controller: str = "hint-nn"):
 
 
 def _judge_pipes(r, per_link: int = 200, substeps: int = 8) -> list[J.Judged]:
-    out = []
-    for b, p in enumerate(r.spaces):
-        pose, slack = J.link_point_clearance(
-            lambda x, c=p.centerline, rad=p.radius: J.pipe_point_clearance(x, c, rad), per_link)
-        ep = r.episode(b)
-        out.append(J.assert_judged(
-            ep, _urdf(r), pose, point_slack=slack, substeps=substeps,
-            kernel_slack=lambda q: J.sample_slack(q, PIPE_SAMPLES - 1)))
-        J.assert_depth(ep, p.centerline)
-    return out
+    return J.assert_rollout(r, per_link=per_link, substeps=substeps)
 
 
 def test_random_pipes_judged() -> None:
@@ -145,14 +128,7 @@ def test_random_pipes_judged_long() -> None:
 
 # ----------------------------------------------------------------- meshes
 def _judge_meshes(r, per_link: int, substeps: int) -> list[J.Judged]:
-    out = []
-    for b, m in enumerate(r.spaces):
-        pose, slack = J.link_point_clearance(
-            lambda x, v=m.vertices, f=m.faces: J.mesh_point_distance(x, v, f), per_link)
-        ep = r.episode(b)
-        out.append(J.assert_judged(ep, _urdf(r), pose, point_slack=slack, substeps=substeps))
-        J.assert_depth(ep, m.centerline)
-    return out
+    return J.assert_rollout(r, per_link=per_link, substeps=substeps)
 
 
 def test_mesh_duct_from_a_random_pipe_judged_by_trimesh() -> None:

@@ -19,6 +19,7 @@ import json
 import math
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import coal
 import numpy as np
@@ -537,13 +538,28 @@ def test_world_of_dispatch_and_refusals() -> None:
 
 
 
-def test_hintik_run_takes_a_mesh_as_a_pipe(capsys) -> None:
+def test_hintik_run_takes_a_mesh_as_a_pipe(capsys, tmp_path: Path) -> None:
     """`hintik run spatial7 mesh_duct` runs (the start pose its file suggests) without
-    touching a wall; `hintik reproduce`'s scenarios stay planar and pipes."""
-    rc = cli.main(["run", "spatial7", "mesh_duct", "--max-steps", "40", "--json"])
+    touching a wall, as judged from its .npz by tests/independent.py (own kinematics,
+    trimesh's distances), not by the metrics it prints."""
+    import independent
+
+    npz = tmp_path / "r.npz"
+    rc = cli.main(["run", "spatial7", "mesh_duct", "--max-steps", "40", "--json",
+                   "--out", str(npz)])
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert rc == 0 and out["space"] == "mesh_duct" and not out["collided"]
-    assert out["min_clearance_m"] > 0.05 and out["depth_m"] > 0.0
+    z = np.load(npz)
+    metrics = SimpleNamespace(min_clearance=out["min_clearance_m"], collided=out["collided"],
+                              depth=out["depth_m"])
+    ep = SimpleNamespace(theta=z["theta"], joints=z["joints"], clearance=z["clearance"],
+                         frame_names=[str(n) for n in z["frame_names"]],
+                         status=str(z["status"]), metrics=metrics)
+    duct = Space.load("mesh_duct")
+    j = independent.assert_judged(ep, Path(Arm("spatial7").source).read_text(),
+                                  **independent.judges_for(duct, per_link=20), substeps=1)
+    # clear by more than 5 cm, deeper than the start, by the judge's own numbers
+    assert j.lower.min() > 0.05 and independent.assert_depth(ep, duct.centerline) > 0.0
 
 
 @pytest.mark.parametrize("device", ["cpu", "cuda"])

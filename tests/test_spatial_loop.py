@@ -1,13 +1,16 @@
 """Spatial arms in the closed loop, in the bundled round pipes (issue 14's targets).
 
-The evaluation is the simulator's certified check against the analytic pipe; the
-reference is what the same plan gives without the hint (``pinv``, which collides).
+The evaluation is the simulator's certified check against the analytic pipe, and every
+figure of it is recomputed by tests/independent.py (its own kinematics and pipe
+geometry); the reference is what the same plan gives without the hint (``pinv``, which
+collides).
 """
 
 from __future__ import annotations
 
 import math
 
+import independent
 import numpy as np
 import pytest
 
@@ -25,6 +28,10 @@ def _batch(robot: str) -> tuple[list, np.ndarray]:
 
 
 def _check(r, tol_m: float = 1e-3) -> None:
+    # contacts, clearances and depths recomputed apart from hintik's evaluation (own
+    # kinematics, the pipe's definition, own centre-line projection): every recorded
+    # clearance within the sampling bounds, every motion certified clear
+    independent.assert_rollout(r, per_link=50, max_move=2e-3)
     for b in range(len(r.status)):
         ep = r.episode(b)
         assert not ep.metrics.collided, (ep.space, ep.status)
@@ -41,6 +48,7 @@ def test_the_snake_with_the_hint_touches_no_bundled_pipe_where_pinv_does() -> No
     _check(ours)
     base = simulate(arm, spaces, th, RunConfig(controller="pinv", max_steps=450))
     assert base.status.count("collided") >= len(spaces) // 2
+    independent.assert_rollout(base, per_link=50, max_move=2e-3)  # the judge sees them too
 
 
 @pytest.mark.slow
