@@ -263,6 +263,9 @@ def test_default_controller_tracks_and_stays_clear(planar3_runs) -> None:
     """
     r = planar3_runs["hint-nn"]
     cfg = RunConfig()
+    # every recorded clearance within the judge's bounds, every motion certified clear,
+    # the depth by the judge's own projection (tests/independent.py: own kinematics)
+    independent.assert_rollout(r)
     for b in range(r.batch):
         ep = r.episode(b)
         # no link touches a wall, at the recorded steps or on the way between them
@@ -289,6 +292,7 @@ def test_default_controller_tracks_and_stays_clear(planar3_runs) -> None:
 
 def test_plain_pseudoinverse_collides_where_the_default_does_not(planar3_runs) -> None:
     r = planar3_runs["pinv"]
+    independent.assert_rollout(r)  # each contact within the judge's slack of a wall
     pinv = [r.episode(b) for b in range(3)]
     assert sum(e.metrics.collided for e in pinv) >= 1
     assert all(e.status == "collided" for e in pinv if e.metrics.collided)

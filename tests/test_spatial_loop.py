@@ -36,8 +36,10 @@ def _check(r, tol_m: float = 1e-3) -> None:
         ep = r.episode(b)
         assert not ep.metrics.collided, (ep.space, ep.status)
         assert ep.status in ("blocked", "reached", "max_steps") and ep.metrics.depth > 0.1
-        assert ep.metrics.tracking_max <= tol_m
-        assert ep.metrics.max_joint_step <= math.radians(2.0) + 1e-12
+        # the guard's bounds held, recomputed from the recorded joints (not the metrics)
+        err = independent.tracking_error(ep.joints, ep.target)[r.tracking[b, : len(ep.theta)]]
+        assert err.max(initial=0.0) <= tol_m
+        assert independent.joint_steps(ep.theta).max() <= math.radians(2.0) + 1e-12
 
 
 @pytest.mark.slow  # two 32-joint rollouts in 7 pipes: about 40 s

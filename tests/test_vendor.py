@@ -15,6 +15,7 @@ import importlib.metadata
 import math
 from pathlib import Path
 
+import independent
 import numpy as np
 import pytest
 import torch
@@ -218,8 +219,13 @@ def test_the_panda_reaches_into_a_pipe_at_its_tool_without_touching_it() -> None
     ours = hintik.simulate(arm, tube, q, hintik.RunConfig(max_steps=600, sensor=sensor))
     ep = ours.episode(0)
     assert ep.status == "blocked" and ep.reason and not ep.metrics.collided
-    assert ep.metrics.min_clearance > 0.01 and ep.metrics.depth > 0.1
-    assert ep.metrics.tracking_max <= 1e-3 and ep.metrics.max_joint_step <= math.radians(2) + 1e-12
+    # judged by tests/independent.py (its own kinematics of the Panda's URDF and the
+    # pipe's definition), not by hintik's metrics: clear by a centimetre, 10 cm deep
+    (j,) = independent.assert_rollout(ours, per_link=50, max_move=2e-3)
+    assert j.lower.min() > 0.01 and independent.assert_depth(ep, tube.centerline) > 0.1
+    err = independent.tracking_error(ep.joints, ep.target)[ours.tracking[0, : len(ep.theta)]]
+    assert err.max() <= 1e-3 and independent.joint_steps(ep.theta).max() <= math.radians(2) + 1e-12
     base = hintik.simulate(arm, tube, q, hintik.RunConfig(controller="pinv", max_steps=600,
                                                           sensor=sensor))
     assert base.status == ["collided"]
+    independent.assert_rollout(base, per_link=50, max_move=2e-3)  # the judge sees it
