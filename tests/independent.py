@@ -461,3 +461,24 @@ def assert_rollout(r, *, per_link: int = 200, **kw) -> list[Judged]:
         if getattr(sp, "centerline", None) is not None:
             assert_depth(ep, sp.centerline)
     return out
+
+
+def mesh_links_cross(joints: np.ndarray, vertices: np.ndarray, faces: np.ndarray
+                     ) -> np.ndarray:
+    """``(K,)`` bool: a link of the poses ``(K, F, 3)`` passes through a triangle
+    (trimesh's ray-triangle test along each link, kept within the link's length)."""
+    import trimesh
+    from trimesh.ray.ray_triangle import RayMeshIntersector
+
+    a = joints[:, :-1].reshape(-1, 3)
+    d = joints[:, 1:].reshape(-1, 3) - a
+    L = np.linalg.norm(d, axis=-1)
+    keep = L > 0
+    hit = np.zeros(len(a), dtype=bool)
+    m = trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+    loc, ray, _ = RayMeshIntersector(m).intersects_location(
+        a[keep], d[keep] / L[keep, None], multiple_hits=True)
+    idx = np.flatnonzero(keep)[ray]
+    along = ((loc - a[idx]) * d[idx]).sum(-1) / L[idx]
+    hit[idx[along <= L[idx]]] = True
+    return hit.reshape(len(joints), -1).any(-1)

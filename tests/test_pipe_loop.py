@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
+import independent
 import numpy as np
 import pytest
 import torch
@@ -266,8 +268,9 @@ def test_the_critical_point_in_a_straight_pipe_is_the_nearest_solid_point(seed: 
 def test_the_certified_check_between_steps_in_3d(kind: str) -> None:
     """In a pipe and in a mesh duct, random joint-space motions of spatial7 from the
     pipe's start pose: the swept bound is at most the clearance of 200 configurations
-    sampled densely along each motion (a lower bound), and a motion that swings a link
-    through the wall while both its ends are clear is found (bound <= 0)."""
+    sampled densely along each motion, judged apart from hintik (tests/independent.py),
+    and a motion that swings a link through the wall while both its ends are clear is
+    found (bound <= 0)."""
     arm = hintik.Arm("spatial7")
     space = Space.load("pipe_bend90" if kind == "pipe" else "mesh_duct")
     th0 = torch.tensor(np.radians(space.start_poses["spatial7"]))
@@ -278,11 +281,27 @@ def test_the_certified_check_between_steps_in_3d(kind: str) -> None:
     radius = torch.tensor(arm.sweep_radius)
     ca, cb = w.clearance(arm.fk(a)), w.clearance(arm.fk(b))
     sw = swept_clearance(arm.fk, a, b, ca, cb, radius, w)
-    s = torch.linspace(0, 1, 200, dtype=torch.float64)
-    mids = a[:, None] + s[None, :, None] * (b - a)[:, None]
-    dense = w.repeat(200).clearance(arm.fk(mids.transpose(0, 1).reshape(-1, 7))).reshape(200, 16)
-    true_min = dense.amin(0).clamp_min(0)
-    assert bool((sw.lower <= true_min + 1e-12).all())
-    # through the wall: both ends clear, the middle not
-    through = (ca > 0) & (cb > 0) & (dense.amin(0) <= 0)
-    assert bool(through.any()) and bool((sw.lower[through] <= 0).all())
+    # the reference, apart from hintik: its own kinematics of 200 configurations along
+    # each motion, 101 samples per link, the pipe's definition or trimesh's distance;
+    # each sample's value is at least the true minimum, and so at least the bound
+    s = np.linspace(0, 1, 200)
+    mids = a.numpy()[:, None] + s[None, :, None] * (b - a).numpy()[:, None]
+    chain = independent.urdf_chain(Path(arm.source).read_text(), arm.frame_names)
+    poses = independent.chain_points(chain, mids.reshape(-1, 7))  # (16 * 200, F, 3)
+    # (trimesh's query takes some 4,000 points a second: a mesh gets 5 configurations
+    # a motion and 11 samples a link, still upper bounds of the minimum)
+    every, per_link = (1, 100) if kind == "pipe" else (40, 10)
+    judge = independent.judges_for(space, per_link=per_link)
+    some = poses.reshape(16, 200, -1, 3)[:, ::every].reshape(-1, poses.shape[1], 3)
+    dense = np.concatenate([judge["clearance_of"](some[k:k + 400])
+                            for k in range(0, len(some), 400)]).reshape(16, -1)
+    assert bool((sw.lower.numpy() <= dense.min(1).clip(0) + 1e-12).all())
+    # through the wall: both ends clear, a sample of the middle in the solid (pipe) or a
+    # link through a triangle (trimesh's ray test): the bound finds it
+    if kind == "pipe":
+        inside = (dense <= 0).any(1)
+    else:
+        inside = independent.mesh_links_cross(poses, space.vertices, space.faces)
+        inside = inside.reshape(16, 200).any(1)
+    through = (ca > 0).numpy() & (cb > 0).numpy() & inside
+    assert bool(through.any()) and bool((sw.lower.numpy()[through] <= 0).all())
