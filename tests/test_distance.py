@@ -304,6 +304,7 @@ def test_in_the_loop_no_collision_and_tracking_kept() -> None:
         np.radians(START_POSES["planar3"]),
         RunConfig(controller="distance", max_steps=200),
     )
+    independent.assert_rollout(r)  # every clearance, the contacts and the depths
     for b, ep in enumerate(r.episodes()):
         # judged from the recorded joints by tests/independent.py; the guard's own limit
         # (tracking <= tracking_tol, 1 mm) would stop the run blocked, so it proves nothing
@@ -313,4 +314,4 @@ def test_in_the_loop_no_collision_and_tracking_kept() -> None:
         assert ep.reason != "tracking"
         err = independent.tracking_error(ep.joints, ep.target)[r.tracking[b, : len(ep.theta)]]
         assert np.median(err) <= 1e-4  # measured about 20 um
-        assert ep.metrics.depth > 0.3
+        assert independent.episode_depth(spaces[b].centerline, ep.joints[:, -1]) > 0.3

@@ -170,3 +170,19 @@ def test_the_judges_point_clearances_on_hand_built_cases() -> None:
     v, f = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]])
     np.testing.assert_allclose(J.mesh_point_distance(np.array([[0.2, 0.2, 0.3], [-0.3, -0.4, 0]]),
                                                      v, f), [0.3, 0.5], atol=1e-12)
+
+
+def test_the_exact_planar_judge_agrees_with_brute_force_sampling() -> None:
+    """The closed-form link-wall distance of random poses against 501 samples per link
+    (point-segment distances): within half the sample spacing below the sampled value."""
+    rng = np.random.default_rng(5)
+    sp, _ = random_episode(hintik.Arm("planar3"), seed=2)
+    joints = np.zeros((200, 5, 3))
+    ang = np.cumsum(rng.uniform(-np.pi, np.pi, (200, 3)), 1)
+    joints[:, 2:, :2] = np.cumsum(np.stack([np.cos(ang), np.sin(ang)], -1), 1)
+    joints[:, :, :2] += rng.uniform(-0.5, 2.5, (200, 1, 2))
+    exact = J.planar_pose_clearance(joints, sp.walls)
+    sampled = J.pose_clearance(joints, sp.walls, per_link=500)
+    h2 = J.sample_slack(joints, per_link=500)
+    assert (exact <= sampled + 1e-12).all() and (exact >= sampled - h2 - 1e-12).all()
+    assert (exact == 0).any() and (exact > 0.05).any()  # crossings and clear poses both

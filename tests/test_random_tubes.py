@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-from independent import segment_distance2
+from independent import assert_rollout, episode_depth, segment_distance2
 
 from hintik.arm import Arm
 from hintik.loop import RunConfig, simulate
@@ -237,11 +237,15 @@ def test_a_folded_start_goes_in_with_the_backoff():
                         replace(joint, backoff=b), seeds=[192, 11]) for b in (0, 3)}
     link = simulate(arm, eps[0][0], eps[0][1], RunConfig(max_steps=600, backoff=0),
                     seeds=[192])
-    assert link.episode(0).metrics.depth > 0.5 and link.status[0] != "collided"
+    # judged by tests/independent.py (own kinematics, exact wall distances, own depth)
+    for r in (link, runs[0], runs[3]):
+        assert_rollout(r)
+    c = eps[0][0].centerline
+    assert episode_depth(c, link.joints[0, :, -1]) > 0.5 and link.status[0] != "collided"
     stuck, went = runs[0].episode(0), runs[3].episode(0)
-    assert (stuck.reason, stuck.metrics.depth) == ("tracking", 0.0)
+    assert (stuck.reason, episode_depth(c, stuck.joints[:, -1])) == ("tracking", 0.0)
     assert stuck.metrics.steps < 10
-    assert went.metrics.depth > 0.5 and went.status != "collided"
+    assert episode_depth(c, went.joints[:, -1]) > 0.5 and went.status != "collided"
     joints = runs[3].joints[0, : int(runs[3].length[0]) + 1, :, :2]
     walls = eps[0][0].walls[:, :, :2]
     d2 = segment_distance2(joints[:, :-1, None], joints[:, 1:, None],
