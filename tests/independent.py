@@ -391,7 +391,8 @@ def assert_judged(ep, urdf: str | bytes, clearance_of, *, point_slack=None,
 
     * ``clearance[t]`` (t >= 1) is the least clearance hintik evaluated on the motion
       into step t (its ends and any bisection points): at most the judge's clearance
-      of either end, at least the judge's certified lower bound on the motion less
+      of either end (0 if that is negative: a contact is recorded as 0), at least the
+      judge's certified lower bound on the motion less
       ``kernel_slack(joints (F, 3))``, how far hintik's own clearance of a pose may lie
       below the true one (0 for an exact kernel); ``clearance[0]`` that of the start;
     * an episode not ``collided`` is certified clear by the judge on every motion; a
@@ -404,7 +405,8 @@ def assert_judged(ep, urdf: str | bytes, clearance_of, *, point_slack=None,
     ks = 0.0 if kernel_slack is None else float(kernel_slack(ep.joints))
     assert j.pose[0] - j.pose_slack - ks - EXACT <= c[0] <= j.pose[0] + EXACT, (c[0], j.pose[0])
     if len(c) > 1:
-        over = c[1:] - np.minimum(j.pose[:-1], j.pose[1:])
+        # (a contact is recorded as 0 where the judge may find the pose in the wall)
+        over = c[1:] - np.maximum(np.minimum(j.pose[:-1], j.pose[1:]), 0.0)
         assert over.max() <= EXACT, ("above the judge", int(over.argmax()) + 1, over.max())
         under = (j.lower - ks) - c[1:]
         assert under.max() <= EXACT, ("below the judge", int(under.argmax()) + 1, under.max())
