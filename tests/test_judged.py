@@ -94,7 +94,7 @@ def test_the_judge_rejects_planted_faults() -> None:
                        r.spaces[0].centerline)
 
 
-@pytest.mark.slow  # about 2 minutes: 12 episodes of 300 steps
+@pytest.mark.slow  # 12 episodes of 300 steps: 6 s (2 minutes on a loaded machine)
 def test_random_tubes_judged_long() -> None:
     _judge_planar(_planar(range(6), 300))
     r = _planar(range(6, 12), 300, controller="pinv")
@@ -120,7 +120,7 @@ def test_random_pipes_judged() -> None:
     _judge_pipes(_pipes([0, 1], 20))
 
 
-@pytest.mark.slow  # about 30 s
+@pytest.mark.slow  # 8 episodes of up to 300 steps: 6 s
 def test_random_pipes_judged_long() -> None:
     _judge_pipes(_pipes(range(4), 300))
     _judge_pipes(_pipes(range(4, 8), 300, controller="pinv"))
@@ -138,7 +138,7 @@ def test_mesh_duct_from_a_random_pipe_judged_by_trimesh() -> None:
     _judge_meshes(simulate(arm, m, th, RunConfig(max_steps=12)), per_link=40, substeps=2)
 
 
-@pytest.mark.slow  # trimesh's query on every sample: about a minute
+@pytest.mark.slow  # trimesh's query on every sample: about 2 minutes
 def test_mesh_ducts_judged_long() -> None:
     arm = hintik.Arm("spatial7")
     th = np.radians(Space.load("pipe_bend30").start_poses["spatial7"])

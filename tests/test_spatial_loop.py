@@ -42,7 +42,7 @@ def _check(r, tol_m: float = 1e-3) -> None:
         assert independent.joint_steps(ep.theta).max() <= math.radians(2.0) + 1e-12
 
 
-@pytest.mark.slow  # two 32-joint rollouts in 7 pipes: about 40 s
+@pytest.mark.slow  # two 32-joint rollouts in 11 pipes, judged: about 2 minutes
 def test_the_snake_with_the_hint_touches_no_bundled_pipe_where_pinv_does() -> None:
     arm = hintik.Arm("snake")
     spaces, th = _batch("snake")
@@ -53,7 +53,7 @@ def test_the_snake_with_the_hint_touches_no_bundled_pipe_where_pinv_does() -> No
     independent.assert_rollout(base, per_link=40, max_move=5e-3)  # the judge sees them too
 
 
-@pytest.mark.slow
+@pytest.mark.slow  # the snake in 11 pipes, judged: about 2 minutes
 @pytest.mark.parametrize("robot", ["snake", "spatial7"])
 def test_the_default_controller_in_every_bundled_pipe(robot: str) -> None:
     arm = hintik.Arm(robot)
