@@ -1,13 +1,16 @@
 """Spatial arms in the closed loop, in the bundled round pipes (issue 14's targets).
 
-The evaluation is the simulator's certified check against the analytic pipe; the
-reference is what the same plan gives without the hint (``pinv``, which collides).
+The evaluation is the simulator's certified check against the analytic pipe, and every
+figure of it is recomputed by tests/independent.py (its own kinematics and pipe
+geometry); the reference is what the same plan gives without the hint (``pinv``, which
+collides).
 """
 
 from __future__ import annotations
 
 import math
 
+import independent
 import numpy as np
 import pytest
 
@@ -25,15 +28,21 @@ def _batch(robot: str) -> tuple[list, np.ndarray]:
 
 
 def _check(r, tol_m: float = 1e-3) -> None:
+    # contacts, clearances and depths recomputed apart from hintik's evaluation (own
+    # kinematics, the pipe's definition, own centre-line projection): every recorded
+    # clearance within the sampling bounds, every motion certified clear
+    independent.assert_rollout(r, per_link=40, max_move=5e-3)
     for b in range(len(r.status)):
         ep = r.episode(b)
         assert not ep.metrics.collided, (ep.space, ep.status)
         assert ep.status in ("blocked", "reached", "max_steps") and ep.metrics.depth > 0.1
-        assert ep.metrics.tracking_max <= tol_m
-        assert ep.metrics.max_joint_step <= math.radians(2.0) + 1e-12
+        # the guard's bounds held, recomputed from the recorded joints (not the metrics)
+        err = independent.tracking_error(ep.joints, ep.target)[r.tracking[b, : len(ep.theta)]]
+        assert err.max(initial=0.0) <= tol_m
+        assert independent.joint_steps(ep.theta).max() <= math.radians(2.0) + 1e-12
 
 
-@pytest.mark.slow  # two 32-joint rollouts in 7 pipes: about 40 s
+@pytest.mark.slow  # two 32-joint rollouts in 11 pipes, judged: about 2 minutes
 def test_the_snake_with_the_hint_touches_no_bundled_pipe_where_pinv_does() -> None:
     arm = hintik.Arm("snake")
     spaces, th = _batch("snake")
@@ -41,9 +50,10 @@ def test_the_snake_with_the_hint_touches_no_bundled_pipe_where_pinv_does() -> No
     _check(ours)
     base = simulate(arm, spaces, th, RunConfig(controller="pinv", max_steps=450))
     assert base.status.count("collided") >= len(spaces) // 2
+    independent.assert_rollout(base, per_link=40, max_move=5e-3)  # the judge sees them too
 
 
-@pytest.mark.slow
+@pytest.mark.slow  # the snake in 11 pipes, judged: about 2 minutes
 @pytest.mark.parametrize("robot", ["snake", "spatial7"])
 def test_the_default_controller_in_every_bundled_pipe(robot: str) -> None:
     arm = hintik.Arm(robot)
