@@ -6,9 +6,8 @@ import argparse
 import json
 from typing import TYPE_CHECKING
 
-from hintik.cli.common import option_help, with_flags
-from hintik.cli.names import CONTROLLERS, HINTS, PLANNERS
-from hintik.cli.run import add_episode_arguments, episode_inputs
+from hintik.cli.common import with_flags
+from hintik.cli.run import add_episode_arguments, add_method_arguments, episode_inputs
 from hintik.errors import ConfigError
 
 if TYPE_CHECKING:  # the command's modules are imported when it runs: `hintik --help` is quick
@@ -68,12 +67,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add ``bench`` to the ``hintik`` subcommands."""
     p = sub.add_parser("bench", help="time the batched control loop")
     add_episode_arguments(p)
-    p.add_argument("--controller", default="hint-nn",
-                   help=option_help("the controller", CONTROLLERS, "hint-nn"))
-    p.add_argument("--hint", default="path",
-                   help=option_help("the hint generator", HINTS, "path"))
-    p.add_argument("--planner", default="centered",
-                   help=option_help("the path planner", PLANNERS, "centered"))
+    add_method_arguments(p)
     p.add_argument("--no-guard", action="store_true", help="run without the loop's guard")
     p.add_argument("--batch", type=int, default=1, help="episodes B in the batch")
     p.add_argument("--steps", type=int, default=300,

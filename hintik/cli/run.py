@@ -18,7 +18,7 @@ if TYPE_CHECKING:  # the command's modules are imported when it runs: `hintik --
     from hintik.sim import loop
     from hintik.sim.spaces.tube import AnySpace
 
-__all__ = ["add_parser", "add_episode_arguments", "episode_inputs"]
+__all__ = ["add_parser", "add_episode_arguments", "add_method_arguments", "episode_inputs"]
 
 #: [m] a start pose closer than this to a wall touches it
 _TOUCH = 1e-9
@@ -265,16 +265,21 @@ def add_episode_arguments(p: argparse.ArgumentParser) -> None:
                    "X_e; most vendor URDFs point their tools along z)")
 
 
+def add_method_arguments(p: argparse.ArgumentParser) -> None:
+    """``--controller``, ``--hint`` and ``--planner`` (``run`` and ``bench``)."""
+    p.add_argument("--controller", default="hint-nn",
+                   help=option_help("the controller", CONTROLLERS, "hint-nn"))
+    p.add_argument("--hint", default="path",
+                   help=option_help("the hint generator", HINTS, "path"))
+    p.add_argument("--planner", default="centered",
+                   help=option_help("the path planner", PLANNERS, "centered"))
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     """Add ``run`` to the ``hintik`` subcommands."""
     r = sub.add_parser("run", help="run one episode")
     add_episode_arguments(r)
-    r.add_argument("--controller", default="hint-nn",
-                   help=option_help("the controller", CONTROLLERS, "hint-nn"))
-    r.add_argument("--hint", default="path",
-                   help=option_help("the hint generator", HINTS, "path"))
-    r.add_argument("--planner", default="centered",
-                   help=option_help("the path planner", PLANNERS, "centered"))
+    add_method_arguments(r)
     r.add_argument("--seed", type=_seed, default=0,
                    help="seed of the network's initial weights and the sensor noise (default: 0)")
     r.add_argument("--max-steps", type=int, default=2000,
