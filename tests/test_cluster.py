@@ -118,6 +118,10 @@ def test_the_readme_cluster_block_runs_with_token_authentication() -> None:
     node = {**base, "HOME": str(node_home)}
     own = {"--head": ["--num-cpus=1", "--include-dashboard=false", f"--temp-dir={top}/ray"],
            "--address": ["--num-cpus=1"]}
+    # `ray start --head` writes its address to /tmp/ray/ray_current_cluster (whatever
+    # --temp-dir says), where a later ray.init() would look for a cluster: put it back
+    current = Path("/tmp/ray/ray_current_cluster")
+    before = current.read_text() if current.is_file() else None
     try:
         # without a token, the head refuses to start and names the fix
         rc, out = _sh(["ray", "start", "--head", f"--port={port}", *own["--head"]], head, work)
@@ -163,3 +167,8 @@ def test_the_readme_cluster_block_runs_with_token_authentication() -> None:
     finally:
         _stop(str(top))
         shutil.rmtree(top, ignore_errors=True)
+        if current.is_file() and f":{port}" in current.read_text():
+            if before is None:
+                current.unlink()
+            else:
+                current.write_text(before)

@@ -331,7 +331,8 @@ def test_ray_backend_local_two_cpus(tmp_path: Path) -> None:
         }
     )
     local = sweep(spec, tmp_path / "local", progress=False)
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+    # a fresh local instance, never a cluster that another test or user left running
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
              runtime_env={"env_vars": {"PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}})
     try:
         r = sweep(spec, tmp_path / "ray", backend="ray", progress=False)
