@@ -15,6 +15,7 @@ __all__ = [
     "HintikError",
     "RobotError",
     "SpaceError",
+    "NoGuideLineError",
     "PoseError",
     "ConfigError",
     "UnknownNameError",
@@ -68,6 +69,11 @@ class RobotError(HintikError):
 
 class SpaceError(HintikError):
     """A space file that cannot be used: not JSON, missing or malformed fields."""
+
+
+class NoGuideLineError(SpaceError, AttributeError):
+    """A space without a centre line asked for its mouth or axis (also an
+    ``AttributeError``: such a space has no way in, and ``hasattr`` says so)."""
 
 
 class PoseError(HintikError):

@@ -15,11 +15,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
 from hintik.errors import ConfigError, HintikError, OutputError
 from hintik.sim.example32 import PAPER_CASES, PAPER_OUTPUTS
-from hintik.sim.geometry import closest_points
 
 if TYPE_CHECKING:
     from hintik.sim.example32 import Example32Result
@@ -81,13 +79,9 @@ def first_contact(ep: Episode) -> int | None:
 
 
 def contact_point(ep: Episode, space: Space, step: int) -> np.ndarray:
-    """``(3,)`` [m] the point of the arm at ``step`` nearest a wall (the contact)."""
-    pts = torch.as_tensor(np.asarray(ep.joints[step], dtype=float))
-    walls = torch.as_tensor(np.asarray(space.walls, dtype=float))
-    p0, p1 = pts[:-1, None, :], pts[1:, None, :]  # (links, 1, 3)
-    dist, _, on_arm, _ = closest_points(p0, p1, walls[None, :, 0], walls[None, :, 1])
-    k = int(dist.argmin())
-    return on_arm.reshape(-1, 3)[k].numpy()
+    """``(3,)`` [m] the point of the arm at ``step`` nearest a wall (the contact): the
+    space's :meth:`~hintik.sim.spaces.tube.Space.contact_point`."""
+    return space.contact_point(np.asarray(ep.joints[step], dtype=float))
 
 
 def _fill(text: str, ax: Any, fontsize: float = _TITLE_PT) -> str:

@@ -10,13 +10,12 @@ the planar figure (:func:`hintik.plot.profiles_panel`). :func:`write_html` write
 same scene as one HTML file with plotly.js inlined (no server, no network): the arm at
 every step behind a time slider and a play button.
 
-The space is read by duck type, ``getattr(space, "kind", "planar")``:
-
-* ``"pipe"``: ``centerline (P, 3)`` [m] from the mouth and ``radius`` [m]
-  (:class:`hintik.sim.spaces.pipe.Pipe`);
-* ``"mesh"``: ``vertices (V, 3)`` [m] and ``faces (F, 3)`` vertex indices;
-* ``"planar"``: ``walls (W, 2, 3)`` [m] and ``diameter`` [m]
-  (:class:`hintik.sim.spaces.tube.Space`).
+The space is read through the space protocol
+(:class:`hintik.sim.spaces.protocol.SpaceLike`), never by its kind: what to draw is its
+``surfaces()`` (:class:`hintik.sim.spaces.drawing.Surfaces`: a round wall, a bulkhead, a
+dotted centre line, triangles, planar wall strips; each drawn where present), the
+contact marker its ``contact_point(joints)``, the view's bend plane its
+``guide_line()`` (none for a ``planar`` space).
 
 The arm is always drawn over the space (the tube is see-through), so a snapshot
 inside the pipe stays visible from any view.
@@ -29,7 +28,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
 from hintik.errors import HintikError, OutputError, SpaceError
 from hintik.plot import (
@@ -39,12 +37,12 @@ from hintik.plot import (
     _plt,
     _save,
     check_image_type,
-    contact_point,
     episode_title,
     first_contact,
     profiles_panel,
 )
-from hintik.sim.spaces.pipe_geometry import pipe_point_clearance
+from hintik.sim.spaces.drawing import Surfaces, bulkhead_surface, tube_surface, wall_quads
+from hintik.sim.spaces.protocol import SpaceLike
 
 if TYPE_CHECKING:
     from hintik.sim.result import Episode
@@ -73,118 +71,7 @@ _PATH = "#d62728"
 _TARGET = "#ff7f0e"
 _WALL = "#8c8c8c"
 _CONTACT = "#ff00ff"
-#: points around each ring of the tube surface
-_AROUND = 32
-#: [deg] largest turn between two rings of a rounded corner or of the end cap
-_ARC_STEP = 10.0
-#: the bulkhead is drawn out to this many pipe radii from the mouth
-_BULKHEAD = 2.5
 
-
-def _kind(space: Any) -> str:
-    kind = getattr(space, "kind", "planar")
-    if kind not in ("planar", "pipe", "mesh"):
-        raise SpaceError(f"{getattr(space, 'name', 'space')}: 3-D figures draw planar, pipe "
-                         f"and mesh spaces, not kind {kind!r}")
-    return str(kind)
-
-
-# ---------------------------------------------------------------- geometry
-def _unit(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v)
-
-
-def _normal_to(t: np.ndarray) -> np.ndarray:
-    """A unit vector normal to the unit vector ``t``."""
-    a = np.array([0.0, 0.0, 1.0]) if abs(t[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    return _unit(np.cross(t, a))
-
-
-def _turn(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
-    """``v`` turned by ``angle`` [rad] about the unit ``axis`` (Rodrigues' formula)."""
-    c, s = math.cos(angle), math.sin(angle)
-    return v * c + np.cross(axis, v) * s + axis * float(axis @ v) * (1.0 - c)
-
-
-def _ring(centre: np.ndarray, t: np.ndarray, n: np.ndarray, radius: float) -> np.ndarray:
-    """``(_AROUND + 1, 3)`` points of the circle of ``radius`` about ``centre`` normal to
-    ``t`` (``n`` a unit normal of ``t``); the first point is repeated at the end."""
-    phi = np.linspace(0.0, 2.0 * np.pi, _AROUND + 1)[:, None]
-    return centre + radius * (np.cos(phi) * n + np.sin(phi) * np.cross(t, n))
-
-
-def _corner(c: np.ndarray, ta: np.ndarray, tb: np.ndarray, n: np.ndarray, radius: float,
-            room: float) -> tuple[np.ndarray, np.ndarray]:
-    """The rings of the boundary at a corner ``c`` from the direction ``ta`` to ``tb``
-    (``n`` the ring normal on arrival) and the ring normal on leaving.
-
-    A generator on the outside of the turn goes round the sphere of ``radius`` about
-    ``c``; one on the inside stops at the crease where the two cylinders meet (in the
-    plane through ``c`` normal to ``ta + tb``, at most ``room`` back along ``ta``).
-    """
-    cross = np.cross(ta, tb)
-    angle = math.atan2(float(np.linalg.norm(cross)), float(ta @ tb))
-    if angle < 1e-9:
-        return _ring(c, ta, n, radius)[None], n
-    axis = _unit(cross) if np.linalg.norm(cross) > 1e-12 else _normal_to(ta)
-    steps = max(1, math.ceil(math.degrees(angle) / _ARC_STEP))
-    rings = np.stack([_ring(c, _turn(ta, axis, angle * k / steps),
-                            _turn(n, axis, angle * k / steps), radius)
-                      for k in range(steps + 1)])
-    d0 = (rings[0] - c) / radius  # (A + 1, 3) unit directions on arrival
-    inner = d0 @ np.cross(axis, ta) > 0.0  # toward the turn
-    back = -radius * (d0 @ tb) / max(1.0 + float(ta @ tb), 1e-9)
-    crease = c + radius * d0 + np.maximum(back, -room)[:, None] * ta
-    rings[:, inner] = crease[inner]
-    return rings, _turn(n, axis, angle)
-
-
-def tube_surface(centerline: np.ndarray, radius: float) -> np.ndarray:
-    """``(R, A + 1, 3)`` [m] rings of the boundary of a pipe's free space.
-
-    The free space is the set of points within ``radius`` of the polyline ``centerline``
-    ``(P, 3)`` (a chain of capsules), so its boundary is the set at distance exactly
-    ``radius``: each segment a cylinder, each corner the sphere about the corner point
-    on the outside of the turn (rings every <= 10 deg of it) and the crease where the
-    two cylinders meet on the inside, the far end a hemispherical cap; the mouth is left
-    open. Ring frames are carried along by parallel transport (no twist), so that
-    consecutive rings join into one smooth surface (matplotlib's ``plot_surface``,
-    plotly's ``Surface``).
-    """
-    c = np.asarray(centerline, dtype=float)
-    seg = np.diff(c, axis=0)
-    length = np.linalg.norm(seg, axis=1)
-    t = seg / length[:, None]
-    n = _normal_to(t[0])
-    rings = [_ring(c[0], t[0], n, radius)[None]]
-    for i in range(1, len(t)):
-        corner, n = _corner(c[i], t[i - 1], t[i], n, radius, min(length[i - 1], length[i]))
-        rings.append(corner)
-    end = math.ceil(90.0 / _ARC_STEP)
-    for k in range(end + 1):  # the cap: k = 0 is the last segment's end ring
-        b = 0.5 * math.pi * k / end
-        rings.append(_ring(c[-1] + radius * math.sin(b) * t[-1], t[-1], n,
-                           radius * math.cos(b))[None])
-    return np.concatenate(rings)
-
-
-def bulkhead_surface(mouth: np.ndarray, axis: np.ndarray, radius: float,
-                     outer: float | None = None) -> np.ndarray:
-    """``(2, A + 1, 3)`` [m] the bulkhead drawn as an annulus: its inner ring is the
-    opening (``radius`` about ``mouth``, normal to ``axis``), its outer ring ``outer``
-    (default 2.5 radii)."""
-    t = _unit(np.asarray(axis, dtype=float))
-    n = _normal_to(t)
-    m = np.asarray(mouth, dtype=float)
-    return np.stack([_ring(m, t, n, radius), _ring(m, t, n, outer or _BULKHEAD * radius)])
-
-
-def wall_quads(walls: np.ndarray, half_height: float) -> np.ndarray:
-    """``(W, 4, 3)`` [m] each planar wall segment ``(W, 2, 3)`` as a vertical strip
-    from ``z - half_height`` to ``z + half_height``."""
-    w = np.asarray(walls, dtype=float)
-    up = np.array([0.0, 0.0, half_height])
-    return np.stack([w[:, 0] - up, w[:, 1] - up, w[:, 1] + up, w[:, 0] + up], axis=1)
 
 
 def snapshot_steps(T: int, every: int | None = None) -> list[int]:
@@ -194,41 +81,31 @@ def snapshot_steps(T: int, every: int | None = None) -> list[int]:
     return sorted(set(range(0, T, every)) | {T - 1})
 
 
-def contact_point_3d(ep: Episode, space: Any, step: int) -> np.ndarray | None:
-    """``(3,)`` [m] the point of the arm at ``step`` nearest the solid, or None where it
-    is not known (a mesh).
+#: what the figures use of the space protocol
+_DRAWN = ("kind", "planar", "surfaces", "contact_point", "guide_line")
 
-    A planar space: :func:`hintik.plot.contact_point`; a pipe: the least clearance
-    (:func:`hintik.sim.spaces.pipe_geometry.pipe_point_clearance`) over 65 points a link.
-    """
-    kind = _kind(space)
-    if kind == "planar":
-        return contact_point(ep, space, step)
-    if kind == "mesh":
-        return None
-    pts = np.asarray(ep.joints[step], dtype=float)
-    s = np.linspace(0.0, 1.0, 65)[:, None, None]
-    samples = (pts[:-1] + s * (pts[1:] - pts[:-1])).reshape(-1, 3)
-    c = torch.as_tensor(np.asarray(space.centerline, dtype=float))[None]
-    clr = pipe_point_clearance(torch.as_tensor(samples)[None], c, None, float(space.radius))
-    return samples[int(clr[0].argmin())]
+
+def _space(space: Any) -> SpaceLike:
+    """``space``, refused in one line unless it has the space protocol's drawing hooks
+    (:data:`_DRAWN`; a space without a centerline has no ``mouth``, which no figure
+    needs)."""
+    missing = [a for a in _DRAWN if not hasattr(space, a)]
+    if missing:
+        raise SpaceError(f"{getattr(space, 'name', 'space')}: 3-D figures draw spaces of the "
+                         f"space protocol; kind {getattr(space, 'kind', None)!r} has no "
+                         f"{', '.join(missing)}")
+    return space  # type: ignore[no-any-return]
+
+
+def contact_point_3d(ep: Episode, space: Any, step: int) -> np.ndarray | None:
+    """``(3,)`` [m] the point of the arm at ``step`` nearest the solid, or None where the
+    space does not tell it: the space's ``contact_point`` of the arm's frame origins."""
+    return _space(space).contact_point(np.asarray(ep.joints[step], dtype=float))
 
 
 def _space_points(space: Any) -> np.ndarray:
-    """``(N, 3)`` points that bound the drawn space."""
-    kind = _kind(space)
-    if kind == "pipe":
-        c = np.asarray(space.centerline, dtype=float)
-        tube = tube_surface(c, float(space.radius)).reshape(-1, 3)
-        rim = bulkhead_surface(c[0], c[1] - c[0], float(space.radius))[1]
-        return np.concatenate([tube, rim])
-    if kind == "mesh":
-        return np.asarray(space.vertices, dtype=float).reshape(-1, 3)
-    return wall_quads(space.walls, _half_height(space)).reshape(-1, 3)
-
-
-def _half_height(space: Any) -> float:
-    return 0.25 * float(space.diameter)
+    """``(N, 3)`` points that bound the drawn space (:meth:`Surfaces.points`)."""
+    return _space(space).surfaces().points()
 
 
 def _drawn_points(ep: Episode, space: Any) -> np.ndarray:
@@ -255,8 +132,8 @@ def bend_normal(space: Any) -> np.ndarray | None:
     direction it varies least in: the last right singular vector of the centred points),
     turned up (``z >= 0``); ``None`` where there is no centerline or it is straight (no
     bend plane)."""
-    c = getattr(space, "centerline", None)
-    if c is None or _kind(space) == "planar":
+    c = _space(space).guide_line()
+    if c is None or space.planar:
         return None
     c = np.asarray(c, dtype=float)
     if len(c) < 3:
@@ -324,30 +201,31 @@ def projection_axes(space: Any, points: np.ndarray) -> tuple[tuple[int, int], tu
 
 # ---------------------------------------------------------------- matplotlib
 def _draw_space_3d(ax: Any, space: Any) -> None:
-    """The space on a 3-D axes, under everything else (zorder 1)."""
+    """The space on a 3-D axes, under everything else (zorder 1), role by role of its
+    :meth:`surfaces`."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    kind = _kind(space)
-    if kind == "pipe":
-        c = np.asarray(space.centerline, dtype=float)
-        s = tube_surface(c, float(space.radius))
+    d: Surfaces = _space(space).surfaces()
+    if d.tube is not None:
+        s = d.tube
         ax.plot_surface(s[..., 0], s[..., 1], s[..., 2], color=_WALL, alpha=0.16,
                         linewidth=0, shade=True, zorder=1)
-        b = bulkhead_surface(c[0], c[1] - c[0], float(space.radius))
+    if d.bulkhead is not None:
+        b = d.bulkhead
         ax.plot_surface(b[..., 0], b[..., 1], b[..., 2], color="0.35", alpha=0.25,
                         linewidth=0, zorder=1)
         for ring in (b[0], b[1]):
             ax.plot(*ring.T, color="0.25", lw=0.8, zorder=1)
-        ax.plot(*c.T, ":", color="0.45", lw=0.8, zorder=1)
-    elif kind == "mesh":
-        tri = np.asarray(space.vertices, dtype=float)[np.asarray(space.faces, dtype=int)]
+    if d.axis_line is not None:
+        ax.plot(*np.asarray(d.axis_line, dtype=float).T, ":", color="0.45", lw=0.8, zorder=1)
+    if (tri := d.triangles) is not None:
         ax.add_collection3d(Poly3DCollection(tri, facecolor=_WALL, edgecolor="0.55",
                                              linewidths=0.2, alpha=0.16, zorder=1))
-    else:
-        q = wall_quads(space.walls, _half_height(space))
+    if d.walls is not None:
+        q = wall_quads(d.walls, d.half_height)
         ax.add_collection3d(Poly3DCollection(q, facecolor=_WALL, edgecolor="none",
                                              alpha=0.2, zorder=1))
-        for w in np.asarray(space.walls, dtype=float):
+        for w in np.asarray(d.walls, dtype=float):
             ax.plot(*w.T, color="0.15", lw=1.4, zorder=1)
 
 
@@ -422,7 +300,7 @@ def draw_episode_3d(ax: Any, ep: Episode, space: Any, *, every: int | None = Non
         else:
             ax.plot([], [], "-o", color=_CONTACT, label=label)
     handles, labels = ax.get_legend_handles_labels()
-    handles.append(Patch(facecolor=_WALL, alpha=0.4, label=f"{_kind(space)} walls"))
+    handles.append(Patch(facecolor=_WALL, alpha=0.4, label=f"{space.kind} walls"))
     pts = _drawn_points(ep, space)
     lo, hi = _bounds(pts)
     _equal_scales(ax, lo, hi)
@@ -439,28 +317,28 @@ def draw_episode_3d(ax: Any, ep: Episode, space: Any, *, every: int | None = Non
 
 
 def _project_space(ax: Any, space: Any, dims: tuple[int, int]) -> None:
-    """The space seen orthographically along the axis not in ``dims``: a pipe as its
-    wall's generators (every fourth) and rings' outline with the centerline dotted, a
-    mesh as its triangles, planar walls as their segments."""
+    """The space seen orthographically along the axis not in ``dims``, role by role of
+    its :meth:`surfaces`: a round wall as its generators (every fourth), a bulkhead's
+    rings, the centre line dotted, triangles, planar walls as their segments."""
     from matplotlib.collections import PolyCollection
 
     i, j = dims
-    kind = _kind(space)
-    if kind == "pipe":
-        c = np.asarray(space.centerline, dtype=float)
-        tube = tube_surface(c, float(space.radius))
-        for k in range(0, tube.shape[1] - 1, 4):
-            ax.plot(tube[:, k, i], tube[:, k, j], color=_WALL, lw=0.6, alpha=0.45, zorder=1)
-        rim = bulkhead_surface(c[0], c[1] - c[0], float(space.radius))
-        for ring in rim:
+    d: Surfaces = _space(space).surfaces()
+    if d.tube is not None:
+        for k in range(0, d.tube.shape[1] - 1, 4):
+            ax.plot(d.tube[:, k, i], d.tube[:, k, j], color=_WALL, lw=0.6, alpha=0.45,
+                    zorder=1)
+    if d.bulkhead is not None:
+        for ring in d.bulkhead:
             ax.plot(ring[:, i], ring[:, j], color="0.3", lw=0.8, zorder=1)
+    if d.axis_line is not None:
+        c = np.asarray(d.axis_line, dtype=float)
         ax.plot(c[:, i], c[:, j], ":", color="0.45", lw=0.8, zorder=1)
-    elif kind == "mesh":
-        tri = np.asarray(space.vertices, dtype=float)[np.asarray(space.faces, dtype=int)]
+    if (tri := d.triangles) is not None:
         ax.add_collection(PolyCollection(tri[..., [i, j]], facecolor=_WALL, alpha=0.06,
                                          edgecolor="0.6", linewidths=0.2, zorder=1))
-    else:
-        for w in np.asarray(space.walls, dtype=float):
+    if d.walls is not None:
+        for w in np.asarray(d.walls, dtype=float):
             ax.plot(w[:, i], w[:, j], color="0.15", lw=1.4, zorder=1)
 
 
@@ -557,29 +435,38 @@ def _surface(go: Any, s: np.ndarray, colour: str, opacity: float, name: str) -> 
 
 
 def _space_traces(go: Any, space: Any) -> list[Any]:
-    """The space as plotly traces (surfaces, a mesh, lines)."""
-    kind = _kind(space)
-    if kind == "pipe":
-        c = np.asarray(space.centerline, dtype=float)
-        r = float(space.radius)
-        b = bulkhead_surface(c[0], c[1] - c[0], r)
-        return [_surface(go, tube_surface(c, r), _WALL, 0.25, "pipe wall"),
-                _surface(go, b, "#595959", 0.35, "bulkhead"),
-                go.Scatter3d(x=c[:, 0], y=c[:, 1], z=c[:, 2], mode="lines", name="centerline",
-                             line={"color": "#737373", "width": 2, "dash": "dot"})]
-    if kind == "mesh":
-        v = np.asarray(space.vertices, dtype=float)
-        f = np.asarray(space.faces, dtype=int)
-        return [go.Mesh3d(x=v[:, 0], y=v[:, 1], z=v[:, 2], i=f[:, 0], j=f[:, 1], k=f[:, 2],
-                          color=_WALL, opacity=0.3, name="mesh", showlegend=True,
-                          hoverinfo="skip")]
-    q = wall_quads(space.walls, _half_height(space))
+    """The space as plotly traces (surfaces, a mesh, lines), role by role of its
+    :meth:`surfaces`."""
+    d: Surfaces = _space(space).surfaces()
+    out = []
+    if d.tube is not None:
+        out.append(_surface(go, d.tube, _WALL, 0.25, "pipe wall"))
+    if d.bulkhead is not None:
+        out.append(_surface(go, d.bulkhead, "#595959", 0.35, "bulkhead"))
+    if d.axis_line is not None:
+        c = np.asarray(d.axis_line, dtype=float)
+        out.append(go.Scatter3d(x=c[:, 0], y=c[:, 1], z=c[:, 2], mode="lines",
+                                name="centerline",
+                                line={"color": "#737373", "width": 2, "dash": "dot"}))
+    if d.vertices is not None and d.faces is not None:
+        v = np.asarray(d.vertices, dtype=float)
+        f = np.asarray(d.faces, dtype=int)
+        out.append(go.Mesh3d(x=v[:, 0], y=v[:, 1], z=v[:, 2], i=f[:, 0], j=f[:, 1],
+                             k=f[:, 2], color=_WALL, opacity=0.3, name="mesh",
+                             showlegend=True, hoverinfo="skip"))
+    if d.walls is not None:
+        out += _wall_traces(go, np.asarray(d.walls, dtype=float), d.half_height)
+    return out
+
+
+def _wall_traces(go: Any, w: np.ndarray, half_height: float) -> list[Any]:
+    """Planar walls ``(W, 2, 3)``: their vertical strips and their segments."""
+    q = wall_quads(w, half_height)
     v = q.reshape(-1, 3)
     base = 4 * np.arange(len(q))
     i = np.concatenate([base, base])
     j = np.concatenate([base + 1, base + 2])
     k = np.concatenate([base + 2, base + 3])
-    w = np.asarray(space.walls, dtype=float)
     seg = np.full((len(w) * 3, 3), np.nan)
     seg[0::3], seg[1::3] = w[:, 0], w[:, 1]
     return [go.Mesh3d(x=v[:, 0], y=v[:, 1], z=v[:, 2], i=i, j=j, k=k, color=_WALL,

@@ -92,7 +92,7 @@ def _run_scenario(key: str, sc: Scenario, out: Path, max_steps: int | None) -> d
     """The default and the as-written run of one scenario, their figures, their metrics."""
     arm = Arm(sc.robot)
     space = Space.load(sc.space)
-    if not isinstance(space, Space):  # a round pipe or a mesh
+    if not space.planar:  # a round pipe or a mesh
         raise SpaceError(f"{sc.space}: {space.label}; the paper's scenarios are planar")
     th0 = np.radians(sc.theta0_deg)
     entry: dict[str, Any] = {}

@@ -48,12 +48,11 @@ PIPE = hintik.pipe([[0.5, 0.0, 0.0], [1.5, 0.0, 0.0], [1.5, 0.8, 0.0]], 0.2, nam
 #: a straight planar tube of diameter 1 along +x from x = 1
 TUBE = hintik.tube([[1.0, 0.0], [6.0, 0.0]], 1.0, name="straight")
 #: a unit cube's 12 triangles, as a mesh space would give them
-CUBE = SimpleNamespace(
-    kind="mesh", name="cube", diameter=1.0,
-    vertices=np.array([[x, y, z] for x in (1.0, 2.0) for y in (-0.5, 0.5) for z in (-0.5, 0.5)]),
-    faces=np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                    [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]),
-)
+CUBE = hintik.mesh(
+    np.array([[x, y, z] for x in (1.0, 2.0) for y in (-0.5, 0.5) for z in (-0.5, 0.5)]),
+    np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+              [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]),
+    1.0, name="cube")
 
 
 def _episode(joints: np.ndarray, clearance: np.ndarray, space: str = "ell") -> Episode:

@@ -31,7 +31,7 @@ def _cmd_plot(a: argparse.Namespace) -> int:
     space = Space.load(a.space)
     if html:
         write_html(ep, space, out)
-    elif isinstance(space, Space) and bool(np.all(ep.joints[..., 2] == 0.0)):
+    elif space.planar and bool(np.all(ep.joints[..., 2] == 0.0)):
         plot_episode(ep, space, out)  # a planar arm in a planar space: the paper's figure
     else:
         plot_episode_3d(ep, space, out)

@@ -60,19 +60,12 @@ def _check_start(arm: Arm, space: AnySpace, theta: list[float]) -> None:
     """Raise :class:`PoseError` if the start pose touches a wall, naming the link."""
     import torch
 
-    from hintik.sim.geometry import segment_distance
-    from hintik.sim.spaces.tube import Space
     from hintik.sim.world import world_of
 
     pts = arm.fk(torch.tensor([theta], dtype=torch.float64))[0]  # (F, 3)
-    if isinstance(space, Space):
-        walls = space.walls_tensor()
-        d = segment_distance(pts[:-1, None], pts[1:, None], walls[None, :, 0],
-                             walls[None, :, 1])
-        seg_d = d.amin(-1)  # (F-1,)
-    else:  # each link on its own row of the space's world: its certified clearance
-        links = torch.stack([pts[:-1], pts[1:]], dim=1)  # (F-1, 2, 3)
-        seg_d = world_of([space] * len(links)).clearance(links)
+    # each link on its own row of the space's world: its certified clearance
+    links = torch.stack([pts[:-1], pts[1:]], dim=1)  # (F-1, 2, 3)
+    seg_d = world_of([space] * len(links)).clearance(links)
     k = int(seg_d.argmin())
     if float(seg_d[k]) <= _TOUCH:
         raise PoseError(
@@ -213,7 +206,6 @@ def _cmd_run(a: argparse.Namespace) -> int:
     from hintik.plot import check_image_type, plot_episode, plot_hints
     from hintik.plot3d import html_available, plot_episode_3d, write_html
     from hintik.sim import loop
-    from hintik.sim.spaces.tube import Space
 
     # the cheap checks first, and every check before the run
     cfg = _config(a)
@@ -234,7 +226,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
     if out is not None:
         ep.to_npz(out)
     if plot is not None:  # a planar arm in a planar space: the paper's figure; else 3-D
-        if isinstance(space, Space) and arm.is_planar:
+        if space.planar and arm.is_planar:
             plot_episode(ep, space, plot)
         else:
             plot_episode_3d(ep, space, plot)

@@ -13,7 +13,7 @@ from hintik.robot.config import RunConfig
 from hintik.robot.planner import Path
 from hintik.sim.metrics import episode_metrics
 from hintik.sim.result import Episode
-from hintik.sim.spaces.tube import Space
+from hintik.sim.spaces.protocol import SpaceLike
 
 __all__ = ["Rollout", "Recorder", "Outcomes"]
 
@@ -44,7 +44,7 @@ class Rollout:
     """
 
     arm: Arm
-    spaces: tuple[Space, ...]
+    spaces: tuple[SpaceLike, ...]
     config: RunConfig
     theta: np.ndarray
     joints: np.ndarray
@@ -77,7 +77,7 @@ class Rollout:
         joints = self.joints[b, sl]
         ee = joints[:, -1]
         space = self.spaces[b]
-        if space.centerline is not None:
+        if space.guide_line() is not None:
             depth = float(np.max(space.depth_along(ee)) - space.depth_along(ee[:1])[0])
         else:
             depth = float(self.travelled[b])

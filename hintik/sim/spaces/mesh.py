@@ -37,11 +37,19 @@ import numpy as np
 import torch
 
 from hintik._io import write_json
-from hintik.errors import OutputError, SpaceError, one_line, shown, shown_path
+from hintik.errors import NoGuideLineError, OutputError, SpaceError, one_line, shown, shown_path
+from hintik.robot.arm import Arm
 from hintik.sim.nearest import CriticalPoint, link_samples, nearest_sample
 from hintik.sim.spaces.centerline import depth_along
-from hintik.sim.spaces.mesh_geometry import cast_rays_mesh, mesh_clearance, triangle_bounds
+from hintik.sim.spaces.drawing import Surfaces
+from hintik.sim.spaces.mesh_geometry import (
+    cast_rays_mesh,
+    mesh_clearance,
+    point_triangle_distance,
+    triangle_bounds,
+)
 from hintik.sim.spaces.pipe import Pipe, _diameter, _finite, _start_poses
+from hintik.sim.spaces.start_pose import round_start_pose
 from hintik.sim.world import World
 
 __all__ = ["Mesh", "MeshWorld", "mesh", "mesh_from_pipe", "read_triangles", "MESH_SUFFIXES"]
@@ -398,6 +406,67 @@ class Mesh:
             raise SpaceError(f"mesh {self.name!r} has no centerline (the depth needs one: "
                              "add \"centerline\": [[x, y, z], ...] to its file)")
         return depth_along(self.centerline, points)
+
+    # -------------------------------------------------------------- the space protocol
+    @property
+    def planar(self) -> bool:
+        """False: drawn in 3-D."""
+        return False
+
+    def guide_line(self) -> np.ndarray | None:
+        """``(P, 3)`` [m] the centerline, or None."""
+        return self.centerline
+
+    def _centerline(self) -> np.ndarray:
+        if self.centerline is None:
+            raise NoGuideLineError(f"mesh {self.name!r} has no centerline (its first point is "
+                                   "the mouth: add \"centerline\" to its file)")
+        return self.centerline
+
+    @property
+    def mouth(self) -> np.ndarray:
+        """``(3,)`` [m] the centerline's first point."""
+        return self._centerline()[0]
+
+    @property
+    def axis(self) -> np.ndarray:
+        """``(3,)`` the centerline's first direction (unit)."""
+        c = self._centerline()
+        return (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])  # type: ignore[no-any-return]
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` ``(3,)`` [m] the box of the triangles' corners."""
+        p = self.vertices[np.unique(self.faces)]
+        return p.min(0), p.max(0)
+
+    def wall_distance(self, points: np.ndarray) -> np.ndarray:
+        """``(N,)`` [m] the exact distance of ``points`` ``(N, 3)`` to the nearest triangle
+        (the triangles have no thickness: never negative, 0 on one)."""
+        x = torch.as_tensor(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+        tri = torch.as_tensor(self.triangles)
+        step = max(1, 2**22 // max(1, len(tri)))
+        out = [point_triangle_distance(x[k:k + step, None], tri[None]).amin(-1)
+               for k in range(0, len(x), step)]
+        return torch.cat(out).numpy() if out else np.zeros(0)
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: off every triangle (:meth:`wall_distance` > 0)."""
+        return self.wall_distance(points) > 0
+
+    def surfaces(self) -> Surfaces:
+        """The triangles."""
+        return Surfaces(vertices=self.vertices, faces=self.faces)
+
+    def contact_point(self, joints: np.ndarray) -> None:
+        """None: the figures mark no contact point on a mesh."""
+        return None
+
+    def start_pose(self, arm: Arm, depth: float | None = None, seed: Any = 0,
+                   **options: Any) -> np.ndarray:
+        """``(n,)`` [rad] :func:`hintik.sim.spaces.start_pose.round_start_pose` on the
+        round pipe of the mesh's diameter about its centerline, checked against the
+        triangles."""
+        return round_start_pose(arm, self, depth, seed, options)
 
 
 def mesh(

@@ -30,7 +30,11 @@ import torch
 
 from hintik._io import write_json
 from hintik.errors import SpaceError, shown
+from hintik.robot.arm import Arm
 from hintik.sim.spaces.centerline import depth_along
+from hintik.sim.spaces.drawing import Surfaces, bulkhead_surface, tube_surface
+from hintik.sim.spaces.pipe_geometry import pipe_free, pipe_point_clearance
+from hintik.sim.spaces.start_pose import round_start_pose
 from hintik.sim.world import PipeWorld
 
 __all__ = ["Pipe", "PipeBatch", "pipe", "pipe_from_turns", "turns_centerline"]
@@ -192,6 +196,59 @@ class Pipe:
         """Arc length [m] along the centerline of the projection of ``points`` ``(..., 3)``
         (negative before the mouth), as :meth:`hintik.Space.depth_along`."""
         return depth_along(self.centerline, points)
+
+    # -------------------------------------------------------------- the space protocol
+    @property
+    def planar(self) -> bool:
+        """False: drawn in 3-D."""
+        return False
+
+    def guide_line(self) -> np.ndarray:
+        """``(P, 3)`` [m] the centerline."""
+        return self.centerline
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` ``(3,)`` [m] the box of the capsules about the centerline (the
+        bulkhead's plane, which has no end, left out)."""
+        return self.centerline.min(0) - self.radius, self.centerline.max(0) + self.radius
+
+    def _tensors(self, points: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        x = torch.as_tensor(np.asarray(points, dtype=np.float64).reshape(-1, 3))[None]
+        return x, torch.as_tensor(np.asarray(self.centerline, dtype=float))[None]
+
+    def wall_distance(self, points: np.ndarray) -> np.ndarray:
+        """``(N,)`` [m] a lower bound of the distance of ``points`` ``(N, 3)`` to the solid,
+        negative inside it (:func:`~hintik.sim.spaces.pipe_geometry.pipe_point_clearance`:
+        exact along the straight runs; on the inside of a bend the true distance may be
+        larger)."""
+        x, c = self._tensors(points)
+        return pipe_point_clearance(x, c, None, float(self.radius))[0].numpy()
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: in the open free space (before the bulkhead, through its
+        opening, or within the radius of the centerline past it)."""
+        x, c = self._tensors(points)
+        return pipe_free(x, c, None, float(self.radius))[0].numpy()
+
+    def surfaces(self) -> Surfaces:
+        """The round wall, the bulkhead (out to 2.5 radii) and the centerline."""
+        c = np.asarray(self.centerline, dtype=float)
+        r = float(self.radius)
+        return Surfaces(tube=tube_surface(c, r), bulkhead=bulkhead_surface(c[0], c[1] - c[0], r),
+                        axis_line=c)
+
+    def contact_point(self, joints: np.ndarray) -> np.ndarray:
+        """``(3,)`` [m] of 65 points a link, the one of least :meth:`wall_distance`."""
+        pts = np.asarray(joints, dtype=float)
+        s = np.linspace(0.0, 1.0, 65)[:, None, None]
+        samples = (pts[:-1] + s * (pts[1:] - pts[:-1])).reshape(-1, 3)
+        return samples[int(self.wall_distance(samples).argmin())]  # type: ignore[no-any-return]
+
+    def start_pose(self, arm: Arm, depth: float | None = None, seed: Any = 0,
+                   **options: Any) -> np.ndarray:
+        """``(n,)`` [rad] :func:`hintik.sim.spaces.start_pose.round_start_pose`: the arm
+        behind the bulkhead, ``-depth`` (default 0.03 m) before the mouth."""
+        return round_start_pose(arm, self, depth, seed, options)
 
 
 def pipe(

@@ -1,9 +1,10 @@
 """Start poses: :func:`start_pose` for any space, and the pipe's and mesh's own search.
 
-:func:`start_pose` is the one public entry point (``hintik.start_pose``): it looks at the
-space's ``kind`` and puts the arm at the mouth of a planar tube
-(:func:`hintik.sim.spaces.random_tube.start_pose`), or in front of a round pipe or a triangle
-mesh duct (below), and always returns radians.
+:func:`start_pose` is the one public entry point (``hintik.start_pose``): it asks the
+space for its own search (``space.start_pose``, the space protocol): a planar tube's puts
+the arm at its mouth (:func:`hintik.sim.spaces.tube_pose.start_pose`), a round pipe's and
+a triangle mesh duct's in front of it (:func:`round_start_pose`, below); it always
+returns radians.
 
 Suggested start poses for a spatial arm in front of a round pipe (issue 14).
 
@@ -37,11 +38,10 @@ import torch
 
 from hintik.errors import PoseError
 from hintik.robot.arm import Arm
-from hintik.sim.spaces.mesh_geometry import mesh_clearance
-from hintik.sim.spaces.pipe import Pipe
-from hintik.sim.spaces.pipe_geometry import pipe_clearance, pipe_point_clearance
+from hintik.sim.spaces.pipe_geometry import pipe_point_clearance
 
-__all__ = ["StartPoseCheck", "check_start_pose", "pipe_start_pose", "start_pose"]
+__all__ = ["StartPoseCheck", "check_start_pose", "pipe_start_pose", "round_start_pose",
+           "start_pose"]
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -94,7 +94,25 @@ def _self_distance(points: torch.Tensor, k: int = 6) -> torch.Tensor:
     return torch.where(far, d, math.inf).flatten(1).amin(-1)
 
 
-def _geometry(arm: Arm, theta: torch.Tensor, pipe: Pipe, axis: int
+@dataclass(frozen=True)
+class _Round:
+    """The round pipe a start pose is searched in (its name, axis, radius)."""
+
+    name: str
+    centerline: np.ndarray
+    radius: float
+
+    @property
+    def mouth(self) -> np.ndarray:
+        return self.centerline[0]
+
+    @property
+    def axis(self) -> np.ndarray:
+        e = self.centerline[1] - self.centerline[0]
+        return e / np.linalg.norm(e)  # type: ignore[no-any-return]
+
+
+def _geometry(arm: Arm, theta: torch.Tensor, pipe: _Round, axis: int
               ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Distinct frame origins ``(B, K, 3)``, the signed distances of the frames past the
     bulkhead ``(B, K)`` and the sensor axis ``(B, 3)`` at ``theta``."""
@@ -105,7 +123,7 @@ def _geometry(arm: Arm, theta: torch.Tensor, pipe: Pipe, axis: int
     return pts, (pts - mouth) @ u, T[:, -1, :3, axis]
 
 
-def _penalty(arm: Arm, theta: torch.Tensor, pipe: Pipe, axis: int, standoff: float,
+def _penalty(arm: Arm, theta: torch.Tensor, pipe: _Round, axis: int, standoff: float,
              margin: float) -> torch.Tensor:
     """``(B,)`` the smooth cost a start pose minimises (zero at a pose that fits)."""
     dt = theta.dtype
@@ -122,26 +140,22 @@ def _penalty(arm: Arm, theta: torch.Tensor, pipe: Pipe, axis: int, standoff: flo
     return 100 * ee + head + 10 * behind + 10 * wall + 10 * own + 1e-4 * (theta ** 2).sum(-1)
 
 
-def _round(space: Any) -> Pipe:
-    """The round pipe a start pose is searched in: the pipe itself, or for a mesh the pipe
-    of its diameter around its centerline (module docstring)."""
-    if getattr(space, "kind", None) == "pipe":
-        return space  # type: ignore[no-any-return]
-    if getattr(space, "centerline", None) is None:
-        raise PoseError(f"start_pose: mesh {space.name!r} has no centerline (its first point "
-                        "is the mouth: add \"centerline\" to its file)")
-    return Pipe(name=space.name, diameter=float(space.diameter),
-                centerline=np.asarray(space.centerline, dtype=np.float64))
+def _round(space: Any) -> _Round:
+    """The round pipe a start pose is searched in: the pipe of the space's diameter about
+    its guide line (a pipe's own; a mesh's centerline: module docstring)."""
+    c = space.guide_line()
+    if c is None:
+        raise PoseError(f"start_pose: {space.kind} {space.name!r} has no centerline (its "
+                        "first point is the mouth: add \"centerline\" to its file)")
+    return _Round(name=space.name, centerline=np.asarray(c, dtype=np.float64),
+                  radius=float(space.diameter) / 2.0)
 
 
 def _wall_clearance(space: Any, points: torch.Tensor) -> float:
-    """[m] the certified clearance of the arm ``points`` ``(1, F, 3)`` from the walls of a
-    pipe or of a mesh."""
-    if getattr(space, "kind", None) == "mesh":
-        tri = torch.as_tensor(space.triangles, dtype=points.dtype)[None]
-        return float(mesh_clearance(points, tri, None)[0])
-    c = torch.as_tensor(space.centerline, dtype=points.dtype)[None]
-    return float(pipe_clearance(points, c, None, space.radius)[0])
+    """[m] the certified clearance of the arm ``points`` ``(1, F, 3)`` from the space's
+    walls: the clearance of its own world (``world_batch``)."""
+    world = type(space).world_batch([space], points.dtype, points.device)
+    return float(world.clearance(points)[0])
 
 
 def check_start_pose(arm: Arm, pipe: Any, theta: torch.Tensor, *, sensor_axis: str = "x",
@@ -224,15 +238,16 @@ def pipe_start_pose(arm: Arm, pipe: Any, *, sensor_axis: str = "x", standoff: fl
 
 def start_pose(arm: Arm, space: Any, depth: float | None = None,
                seed: int | np.random.Generator = 0, **options: Any) -> np.ndarray:
-    """A clear start pose ``(n,)`` [rad] of ``arm`` at the mouth of ``space``, any kind.
+    """A clear start pose ``(n,)`` [rad] of ``arm`` at the mouth of ``space``, any kind:
+    the space's own search, ``space.start_pose(arm, depth, seed, **options)``.
 
     ``depth`` [m] is where the end-effector goes along the space's axis from the mouth
     (> 0 inside, < 0 outside); the sensor axis points along the axis, into the space.
 
-    * a planar tube (``kind == "planar"``): :func:`hintik.sim.spaces.random_tube.start_pose`
+    * a planar tube: :func:`hintik.sim.spaces.tube_pose.start_pose`
       (damped least squares from ``seed``-ed random poses, the clearest kept); default
       depth a quarter of the tube's diameter before the mouth;
-    * a round pipe (``"pipe"``) or a triangle mesh with a centerline (``"mesh"``):
+    * a round pipe or a triangle mesh with a centerline: :func:`round_start_pose`, that is
       :func:`pipe_start_pose` (the arm behind the bulkhead, clear of it and of the
       rim, ``standoff = -depth``); default depth 0.03 m before the mouth. ``seed`` must
       be an integer here.
@@ -253,18 +268,20 @@ def start_pose(arm: Arm, space: Any, depth: float | None = None,
         PoseError: no clear pose was found, the space has no centerline (the mouth and
             the axis come from it), or ``space`` is no space.
     """
-    kind = getattr(space, "kind", None)
-    if kind == "planar":
-        from hintik.sim.spaces.random_tube import start_pose as tube_start_pose
+    if not callable(getattr(space, "start_pose", None)):
+        raise PoseError(f"start_pose: expected a space (of the space protocol): a planar "
+                        f"space, a pipe or a mesh, got {type(space).__name__}")
+    return space.start_pose(arm, depth, seed, **options)  # type: ignore[no-any-return]
 
-        d = -float(space.diameter) / 4 if depth is None else float(depth)
-        return tube_start_pose(arm, space, d, seed, **options)
-    if kind in ("pipe", "mesh"):
-        if not isinstance(seed, (int, np.integer)):
-            raise PoseError(f"start_pose: for a {kind} the seed must be an integer, "
-                            f"got {type(seed).__name__}")
-        standoff = 0.03 if depth is None else -float(depth)
-        deg = pipe_start_pose(arm, space, standoff=standoff, seed=int(seed), **options)
-        return np.radians(deg)
-    raise PoseError(f"start_pose: expected a planar space, a pipe or a mesh, got "
-                    f"{type(space).__name__}")
+
+def round_start_pose(arm: Arm, space: Any, depth: float | None, seed: Any,
+                     options: dict[str, Any]) -> np.ndarray:
+    """The start pose [rad] of a round pipe or a mesh duct (``space.start_pose``):
+    :func:`pipe_start_pose` with ``standoff = -depth`` (default 0.03 m before the mouth)
+    and an integer ``seed``."""
+    if not isinstance(seed, (int, np.integer)):
+        raise PoseError(f"start_pose: for a {space.kind} the seed must be an integer, "
+                        f"got {type(seed).__name__}")
+    standoff = 0.03 if depth is None else -float(depth)
+    deg = pipe_start_pose(arm, space, standoff=standoff, seed=int(seed), **options)
+    return np.radians(deg)

@@ -29,10 +29,15 @@ import torch
 from hintik._io import write_json
 from hintik.catalog import bundled_spaces
 from hintik.catalog import spaces_dir as _spaces_dir
-from hintik.errors import SpaceError, resolve_file, shown, shown_path
+from hintik.errors import NoGuideLineError, SpaceError, resolve_file, shown, shown_path
+from hintik.robot.arm import Arm
+from hintik.sim.geometry import closest_points, point_segment_distance
 from hintik.sim.spaces.centerline import depth_along
+from hintik.sim.spaces.drawing import Surfaces
 from hintik.sim.spaces.mesh import Mesh
 from hintik.sim.spaces.pipe import Pipe
+from hintik.sim.spaces.protocol import file_kinds, register_file_key
+from hintik.sim.spaces.tube_pose import start_pose as _tube_start_pose
 from hintik.sim.world import WallWorld
 
 __all__ = ["AnySpace", "Space", "SpaceBatch", "tube", "turtle_centerline", "bundled_spaces",
@@ -130,22 +135,23 @@ class Space:
     # -------------------------------------------------------------- I/O
     @classmethod
     def from_dict(cls, data: Any, where: str = "<space>", *,
-                  folder: str | Path | None = None) -> Space | Pipe | Mesh:
+                  folder: str | Path | None = None) -> Any:
         """Validate a decoded JSON object; raises :class:`SpaceError` naming the field.
 
         An object with a ``pipe`` key is a round pipe: a :class:`Pipe` comes back; one
         with a ``mesh`` key a triangle mesh (:class:`Mesh`), its file read from
         ``folder`` (the JSON file's folder; ``None``: the current directory) when the
-        path is relative.
+        path is relative; one with a key another kind registered
+        (:func:`hintik.sim.spaces.protocol.register_file_key`) that kind's space.
         """
         if not isinstance(data, dict):
             raise SpaceError(f"{where}: a space must be a JSON object")
-        if "pipe" in data and "mesh" in data:
-            raise SpaceError(f"{where}: a space is a pipe or a mesh: remove 'pipe' or 'mesh'")
-        if "pipe" in data:
-            return Pipe.from_dict(data, where)
-        if "mesh" in data:
-            return Mesh.from_dict(data, where, folder=folder)
+        keys = [k for k in file_kinds() if k in data]
+        if len(keys) > 1:
+            a, b = keys[:2]
+            raise SpaceError(f"{where}: a space is a {a} or a {b}: remove {a!r} or {b!r}")
+        if keys:
+            return file_kinds()[keys[0]](data, where, None if folder is None else Path(folder))
         if "walls" not in data:
             raise SpaceError(f"{where}: missing field 'walls'")
         if "diameter" not in data:
@@ -178,7 +184,7 @@ class Space:
                    start_poses=poses)
 
     @classmethod
-    def load(cls, path: str | Path) -> Space | Pipe | Mesh:
+    def load(cls, path: str | Path) -> Any:
         """Load a space file, or a bundled space by name (``"bend45"``).
 
         A round pipe's file (a ``pipe`` key) gives a :class:`Pipe`, a mesh's (a ``mesh``
@@ -251,6 +257,74 @@ class Space:
             raise SpaceError(f"space {self.name!r} has no centerline")
         return depth_along(self.centerline, points)
 
+    # -------------------------------------------------------------- the space protocol
+    @property
+    def planar(self) -> bool:
+        """True: drawn as the paper's 2-D figure for a planar arm."""
+        return True
+
+    def guide_line(self) -> np.ndarray | None:
+        """``(P, 3)`` [m] the centerline, or None."""
+        return self.centerline
+
+    def _centerline(self) -> np.ndarray:
+        if self.centerline is None:
+            raise NoGuideLineError(f"space {self.name!r} has no centerline (its first point "
+                                   "is the mouth)")
+        return self.centerline
+
+    @property
+    def mouth(self) -> np.ndarray:
+        """``(3,)`` [m] the centerline's first point."""
+        return self._centerline()[0]
+
+    @property
+    def axis(self) -> np.ndarray:
+        """``(3,)`` the centerline's first direction (unit)."""
+        c = self._centerline()
+        return (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])  # type: ignore[no-any-return]
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` ``(3,)`` [m] the box of the walls' end points."""
+        p = self.walls.reshape(-1, 3)
+        return p.min(0), p.max(0)
+
+    def wall_distance(self, points: np.ndarray) -> np.ndarray:
+        """``(N,)`` [m] the exact distance of ``points`` ``(N, 3)`` to the nearest wall
+        segment (walls have no thickness: never negative, 0 on a wall)."""
+        x = torch.as_tensor(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+        w = self.walls_tensor()
+        out = [point_segment_distance(x[k:k + 4096, None], w[None, :, 0], w[None, :, 1])
+               .amin(-1) for k in range(0, len(x), 4096)]
+        return torch.cat(out).numpy() if out else np.zeros(0)
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: off every wall (:meth:`wall_distance` > 0)."""
+        return self.wall_distance(points) > 0
+
+    def surfaces(self) -> Surfaces:
+        """The walls, drawn as vertical strips a quarter diameter above and below."""
+        return Surfaces(walls=self.walls, half_height=0.25 * float(self.diameter))
+
+    def contact_point(self, joints: np.ndarray) -> np.ndarray:
+        """``(3,)`` [m] the point of the links (frame origins ``(F, 3)``) nearest a wall."""
+        pts = torch.as_tensor(np.asarray(joints, dtype=float))
+        walls = torch.as_tensor(np.asarray(self.walls, dtype=float))
+        p0, p1 = pts[:-1, None, :], pts[1:, None, :]  # (links, 1, 3)
+        dist, _, on_arm, _ = closest_points(p0, p1, walls[None, :, 0], walls[None, :, 1])
+        k = int(dist.argmin())
+        return on_arm.reshape(-1, 3)[k].numpy()  # type: ignore[no-any-return]
+
+    def start_pose(self, arm: Arm, depth: float | None = None,
+                   seed: int | np.random.Generator = 0, **options: Any) -> np.ndarray:
+        """``(n,)`` [rad] :func:`hintik.sim.spaces.tube_pose.start_pose` with ``depth``
+        (default a quarter diameter before the mouth)."""
+        d = -float(self.diameter) / 4 if depth is None else float(depth)
+        return _tube_start_pose(arm, self, d, seed, **options)
+
+
+register_file_key("pipe", lambda data, where, folder: Pipe.from_dict(data, where))
+register_file_key("mesh", lambda data, where, folder: Mesh.from_dict(data, where, folder=folder))
 
 #: any kind of space: a planar :class:`Space`, a round :class:`~hintik.sim.spaces.pipe.Pipe`,
 #: a triangle :class:`~hintik.sim.spaces.mesh.Mesh` (``kind`` tells them apart)
