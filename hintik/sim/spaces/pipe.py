@@ -208,9 +208,14 @@ class Pipe:
         return self.centerline
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(lo, hi)`` ``(3,)`` [m] the box of the capsules about the centerline (the
-        bulkhead's plane, which has no end, left out)."""
-        return self.centerline.min(0) - self.radius, self.centerline.max(0) + self.radius
+        """``(lo, hi)`` ``(3,)`` [m] the box of the round wall past the bulkhead (the
+        bulkhead's plane, which has no end, left out): the spheres about the centerline's
+        points but the mouth, and the opening's circle (its half-width along axis e is
+        ``r sqrt(1 - (axis . e)^2)``)."""
+        c, r = self.centerline, self.radius
+        rim = r * np.sqrt(np.clip(1.0 - self.axis**2, 0.0, 1.0))
+        return (np.minimum(c[1:].min(0) - r, c[0] - rim),
+                np.maximum(c[1:].max(0) + r, c[0] + rim))
 
     def _tensors(self, points: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         x = torch.as_tensor(np.asarray(points, dtype=np.float64).reshape(-1, 3))[None]
