@@ -38,6 +38,8 @@ _LAZY = {
     "Mesh": "hintik.sim.spaces.mesh",
     "mesh": "hintik.sim.spaces.mesh",
     "mesh_from_pipe": "hintik.sim.spaces.mesh",
+    "SpaceLike": "hintik.sim.spaces.protocol",
+    "register_file_key": "hintik.sim.spaces.protocol",
     "simulate": "hintik.sim.loop",
     "OnlineIK": "hintik.robot.online",
     "Limit": "hintik.robot.guard",

@@ -190,8 +190,9 @@ def _space_file(params: dict[str, Any], cache: _Cache, where: str) -> Any:
 
 
 def _space_kind(params: dict[str, Any], cache: _Cache, where: str) -> str:
-    """The kind of the episode's space: ``planar`` (a file's walls or a built tube),
-    ``pipe``, ``mesh``."""
+    """The kind of the episode's space (the space protocol's ``kind``): ``planar`` for a
+    built tube, else the loaded space's (``planar``, ``pipe``, ``mesh``, or another kind's).
+    Episodes are grouped by it because one batch (one ``World``) holds one kind."""
     space = _space_file(params, cache, where)
     return "planar" if space is None else str(space.kind)
 

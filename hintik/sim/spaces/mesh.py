@@ -417,7 +417,7 @@ class Mesh:
         """``(P, 3)`` [m] the centerline, or None."""
         return self.centerline
 
-    def _centerline(self) -> np.ndarray:
+    def _way_in(self) -> np.ndarray:
         if self.centerline is None:
             raise NoGuideLineError(f"mesh {self.name!r} has no centerline (its first point is "
                                    "the mouth: add \"centerline\" to its file)")
@@ -426,12 +426,12 @@ class Mesh:
     @property
     def mouth(self) -> np.ndarray:
         """``(3,)`` [m] the centerline's first point."""
-        return self._centerline()[0]
+        return self._way_in()[0]
 
     @property
     def axis(self) -> np.ndarray:
         """``(3,)`` the centerline's first direction (unit)."""
-        c = self._centerline()
+        c = self._way_in()
         return (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])  # type: ignore[no-any-return]
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:

@@ -17,7 +17,18 @@ Conventions (every kind):
   triangles) is never negative;
 * ``inside(x)``: ``x`` is in the (open) free space: ``wall_distance(x) > 0``;
 * ``mouth`` ``(3,)`` [m] and ``axis`` ``(3,)`` (unit, pointing into the space): the way
-  in, where start poses put the end-effector and which way its sensor looks.
+  in, where start poses put the end-effector and which way its sensor looks. They are
+  properties (as :class:`~hintik.sim.spaces.pipe.Pipe` always had them); a space without
+  a centre line has no way in and raises :class:`~hintik.errors.NoGuideLineError`, an
+  ``AttributeError``, so ``isinstance(space, SpaceLike)`` is False for it (the figures
+  and the simulator do not need a way in).
+
+Who uses what: :func:`hintik.sim.world.world_of` and the loop ``world_batch``, ``name``,
+``diameter``; the rollout's depth ``guide_line`` and ``depth_along``;
+``hintik.start_pose`` ``start_pose``; :mod:`hintik.plot3d` ``surfaces``,
+``contact_point``, ``guide_line``, ``planar``, ``kind``; the CLI and ``reproduce`` choose
+the planar figure by ``planar``; the sweeps group episodes by ``kind`` (a batch holds one
+kind); refusals name ``label``.
 """
 
 from __future__ import annotations

@@ -267,7 +267,7 @@ class Space:
         """``(P, 3)`` [m] the centerline, or None."""
         return self.centerline
 
-    def _centerline(self) -> np.ndarray:
+    def _way_in(self) -> np.ndarray:
         if self.centerline is None:
             raise NoGuideLineError(f"space {self.name!r} has no centerline (its first point "
                                    "is the mouth)")
@@ -276,12 +276,12 @@ class Space:
     @property
     def mouth(self) -> np.ndarray:
         """``(3,)`` [m] the centerline's first point."""
-        return self._centerline()[0]
+        return self._way_in()[0]
 
     @property
     def axis(self) -> np.ndarray:
         """``(3,)`` the centerline's first direction (unit)."""
-        c = self._centerline()
+        c = self._way_in()
         return (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])  # type: ignore[no-any-return]
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
