@@ -169,3 +169,26 @@ def test_save_and_load_give_the_same_space(tmp_path: Path, make) -> None:
     assert type(back) is type(s) and back.kind == s.kind
     x = np.random.default_rng(0).uniform(*s.bounds(), size=(50, 3))
     assert np.allclose(back.wall_distance(x), s.wall_distance(x), rtol=0, atol=1e-12)
+
+
+def test_the_start_pose_check_reads_the_kinds_own_clearance() -> None:
+    """The round search's check asks the space's world, which gives the kernels' very
+    numbers (start poses stay bit-identical): pipe_clearance, mesh_clearance."""
+    import torch
+
+    from hintik.sim.spaces.mesh_geometry import mesh_clearance
+    from hintik.sim.spaces.pipe_geometry import pipe_clearance
+    from hintik.sim.spaces.start_pose import _wall_clearance
+
+    arm = hintik.Arm("spatial7")
+    p = random_pipe(seed=2)
+    m = mesh_from_pipe(p, sections=12)
+    pts = arm.fk(torch.randn(6, 7, generator=torch.Generator().manual_seed(0),
+                             dtype=torch.float64))
+    for k in range(len(pts)):
+        x = pts[k:k + 1]
+        assert _wall_clearance(p, x) == float(
+            pipe_clearance(x, torch.as_tensor(p.centerline)[None], None, p.radius)[0])
+        assert _wall_clearance(m, x) == float(
+            mesh_clearance(x, torch.as_tensor(m.triangles)[None], None)[0])
+
