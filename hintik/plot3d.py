@@ -334,7 +334,8 @@ def _project_space(ax: Any, space: Any, dims: tuple[int, int]) -> None:
     if d.axis_line is not None:
         c = np.asarray(d.axis_line, dtype=float)
         ax.plot(c[:, i], c[:, j], ":", color="0.45", lw=0.8, zorder=1)
-    if (tri := d.triangles) is not None:
+    tri: Any = d.triangles
+    if tri is not None:
         ax.add_collection(PolyCollection(tri[..., [i, j]], facecolor=_WALL, alpha=0.06,
                                          edgecolor="0.6", linewidths=0.2, zorder=1))
     if d.walls is not None:

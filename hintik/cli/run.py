@@ -227,7 +227,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
         ep.to_npz(out)
     if plot is not None:  # a planar arm in a planar space: the paper's figure; else 3-D
         if space.planar and arm.is_planar:
-            plot_episode(ep, space, plot)
+            plot_episode(ep, space, plot)  # type: ignore[arg-type]  # planar: walls
         else:
             plot_episode_3d(ep, space, plot)
     if html is not None:

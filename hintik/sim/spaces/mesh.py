@@ -37,10 +37,10 @@ import numpy as np
 import torch
 
 from hintik._io import write_json
-from hintik.errors import NoGuideLineError, OutputError, SpaceError, one_line, shown, shown_path
+from hintik.errors import OutputError, SpaceError, one_line, shown, shown_path
 from hintik.robot.arm import Arm
 from hintik.sim.nearest import CriticalPoint, link_samples, nearest_sample
-from hintik.sim.spaces.centerline import depth_along
+from hintik.sim.spaces.centerline import AlongCenterline, depth_along
 from hintik.sim.spaces.drawing import Surfaces
 from hintik.sim.spaces.mesh_geometry import (
     cast_rays_mesh,
@@ -270,7 +270,7 @@ def _write_ply(path: Path, vertices: np.ndarray, faces: np.ndarray) -> None:
 
 
 @dataclass(frozen=True, eq=False)
-class Mesh:
+class Mesh(AlongCenterline):
     """A triangle-mesh space known to the simulator and the evaluation, never to a
     controller. See the module docstring for what the triangles mean.
 
@@ -412,27 +412,6 @@ class Mesh:
     def planar(self) -> bool:
         """False: drawn in 3-D."""
         return False
-
-    def guide_line(self) -> np.ndarray | None:
-        """``(P, 3)`` [m] the centerline, or None."""
-        return self.centerline
-
-    def _way_in(self) -> np.ndarray:
-        if self.centerline is None:
-            raise NoGuideLineError(f"mesh {self.name!r} has no centerline (its first point is "
-                                   "the mouth: add \"centerline\" to its file)")
-        return self.centerline
-
-    @property
-    def mouth(self) -> np.ndarray:
-        """``(3,)`` [m] the centerline's first point."""
-        return self._way_in()[0]
-
-    @property
-    def axis(self) -> np.ndarray:
-        """``(3,)`` the centerline's first direction (unit)."""
-        c = self._way_in()
-        return (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])  # type: ignore[no-any-return]
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lo, hi)`` ``(3,)`` [m] the box of the triangles' corners."""

@@ -31,7 +31,7 @@ import torch
 from hintik._io import write_json
 from hintik.errors import SpaceError, shown
 from hintik.robot.arm import Arm
-from hintik.sim.spaces.centerline import depth_along
+from hintik.sim.spaces.centerline import AlongCenterline, depth_along
 from hintik.sim.spaces.drawing import Surfaces, bulkhead_surface, tube_surface
 from hintik.sim.spaces.pipe_geometry import pipe_free, pipe_point_clearance
 from hintik.sim.spaces.start_pose import round_start_pose
@@ -104,7 +104,7 @@ def _start_poses(value: Any, where: str) -> dict[str, tuple[float, ...]]:
 
 
 @dataclass(frozen=True, eq=False)
-class Pipe:
+class Pipe(AlongCenterline):
     """A round pipe known to the simulator and the evaluation, never to a controller.
 
     Attributes:
@@ -129,17 +129,6 @@ class Pipe:
     def radius(self) -> float:
         """[m] ``diameter / 2``."""
         return self.diameter / 2.0
-
-    @property
-    def mouth(self) -> np.ndarray:
-        """``(3,)`` [m] the centre of the bulkhead's opening."""
-        return self.centerline[0]
-
-    @property
-    def axis(self) -> np.ndarray:
-        """``(3,)`` the bulkhead's unit normal, pointing into the pipe."""
-        e = self.centerline[1] - self.centerline[0]
-        return e / np.linalg.norm(e)
 
     def length(self) -> float:
         """[m] the centerline's arc length."""
@@ -202,10 +191,6 @@ class Pipe:
     def planar(self) -> bool:
         """False: drawn in 3-D."""
         return False
-
-    def guide_line(self) -> np.ndarray:
-        """``(P, 3)`` [m] the centerline."""
-        return self.centerline
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lo, hi)`` ``(3,)`` [m] the box of the round wall past the bulkhead (the

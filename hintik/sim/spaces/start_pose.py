@@ -38,6 +38,7 @@ import torch
 
 from hintik.errors import PoseError
 from hintik.robot.arm import Arm
+from hintik.sim.spaces.centerline import AlongCenterline
 from hintik.sim.spaces.pipe_geometry import pipe_point_clearance
 
 __all__ = ["StartPoseCheck", "check_start_pose", "pipe_start_pose", "round_start_pose",
@@ -95,21 +96,12 @@ def _self_distance(points: torch.Tensor, k: int = 6) -> torch.Tensor:
 
 
 @dataclass(frozen=True)
-class _Round:
-    """The round pipe a start pose is searched in (its name, axis, radius)."""
+class _Round(AlongCenterline):
+    """The round pipe a start pose is searched in (its name, centerline, radius)."""
 
     name: str
     centerline: np.ndarray
     radius: float
-
-    @property
-    def mouth(self) -> np.ndarray:
-        return self.centerline[0]
-
-    @property
-    def axis(self) -> np.ndarray:
-        e = self.centerline[1] - self.centerline[0]
-        return e / np.linalg.norm(e)  # type: ignore[no-any-return]
 
 
 def _geometry(arm: Arm, theta: torch.Tensor, pipe: _Round, axis: int

@@ -29,10 +29,10 @@ import torch
 from hintik._io import write_json
 from hintik.catalog import bundled_spaces
 from hintik.catalog import spaces_dir as _spaces_dir
-from hintik.errors import NoGuideLineError, SpaceError, resolve_file, shown, shown_path
+from hintik.errors import SpaceError, resolve_file, shown, shown_path
 from hintik.robot.arm import Arm
 from hintik.sim.geometry import closest_points, point_segment_distance
-from hintik.sim.spaces.centerline import depth_along
+from hintik.sim.spaces.centerline import AlongCenterline, depth_along
 from hintik.sim.spaces.drawing import Surfaces
 from hintik.sim.spaces.mesh import Mesh
 from hintik.sim.spaces.pipe import Pipe
@@ -106,7 +106,7 @@ def _start_poses(value: Any, where: str) -> dict[str, tuple[float, ...]]:
 
 
 @dataclass(frozen=True, eq=False)
-class Space:
+class Space(AlongCenterline):
     """An enclosed space known to the simulator and the evaluation, never to a controller.
 
     Attributes:
@@ -262,27 +262,6 @@ class Space:
     def planar(self) -> bool:
         """True: drawn as the paper's 2-D figure for a planar arm."""
         return True
-
-    def guide_line(self) -> np.ndarray | None:
-        """``(P, 3)`` [m] the centerline, or None."""
-        return self.centerline
-
-    def _way_in(self) -> np.ndarray:
-        if self.centerline is None:
-            raise NoGuideLineError(f"space {self.name!r} has no centerline (its first point "
-                                   "is the mouth)")
-        return self.centerline
-
-    @property
-    def mouth(self) -> np.ndarray:
-        """``(3,)`` [m] the centerline's first point."""
-        return self._way_in()[0]
-
-    @property
-    def axis(self) -> np.ndarray:
-        """``(3,)`` the centerline's first direction (unit)."""
-        c = self._way_in()
-        return (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])  # type: ignore[no-any-return]
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lo, hi)`` ``(3,)`` [m] the box of the walls' end points."""
