@@ -30,7 +30,11 @@ import torch
 
 from hintik._io import write_json
 from hintik.errors import SpaceError, shown
-from hintik.sim.spaces.centerline import depth_along
+from hintik.robot.arm import Arm
+from hintik.sim.spaces.centerline import AlongCenterline, depth_along
+from hintik.sim.spaces.drawing import Surfaces, bulkhead_surface, tube_surface
+from hintik.sim.spaces.pipe_geometry import pipe_free, pipe_point_clearance
+from hintik.sim.spaces.start_pose import round_start_pose
 from hintik.sim.world import PipeWorld
 
 __all__ = ["Pipe", "PipeBatch", "pipe", "pipe_from_turns", "turns_centerline"]
@@ -100,7 +104,7 @@ def _start_poses(value: Any, where: str) -> dict[str, tuple[float, ...]]:
 
 
 @dataclass(frozen=True, eq=False)
-class Pipe:
+class Pipe(AlongCenterline):
     """A round pipe known to the simulator and the evaluation, never to a controller.
 
     Attributes:
@@ -125,17 +129,6 @@ class Pipe:
     def radius(self) -> float:
         """[m] ``diameter / 2``."""
         return self.diameter / 2.0
-
-    @property
-    def mouth(self) -> np.ndarray:
-        """``(3,)`` [m] the centre of the bulkhead's opening."""
-        return self.centerline[0]
-
-    @property
-    def axis(self) -> np.ndarray:
-        """``(3,)`` the bulkhead's unit normal, pointing into the pipe."""
-        e = self.centerline[1] - self.centerline[0]
-        return e / np.linalg.norm(e)
 
     def length(self) -> float:
         """[m] the centerline's arc length."""
@@ -192,6 +185,60 @@ class Pipe:
         """Arc length [m] along the centerline of the projection of ``points`` ``(..., 3)``
         (negative before the mouth), as :meth:`hintik.Space.depth_along`."""
         return depth_along(self.centerline, points)
+
+    # -------------------------------------------------------------- the space protocol
+    @property
+    def planar(self) -> bool:
+        """False: drawn in 3-D."""
+        return False
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` ``(3,)`` [m] the box of the round wall past the bulkhead (the
+        bulkhead's plane, which has no end, left out): the spheres about the centerline's
+        points but the mouth, and the opening's circle (its half-width along axis e is
+        ``r sqrt(1 - (axis . e)^2)``)."""
+        c, r = self.centerline, self.radius
+        rim = r * np.sqrt(np.clip(1.0 - self.axis**2, 0.0, 1.0))
+        return (np.minimum(c[1:].min(0) - r, c[0] - rim),
+                np.maximum(c[1:].max(0) + r, c[0] + rim))
+
+    def _tensors(self, points: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        x = torch.as_tensor(np.asarray(points, dtype=np.float64).reshape(-1, 3))[None]
+        return x, torch.as_tensor(np.asarray(self.centerline, dtype=float))[None]
+
+    def wall_distance(self, points: np.ndarray) -> np.ndarray:
+        """``(N,)`` [m] a lower bound of the distance of ``points`` ``(N, 3)`` to the solid,
+        negative inside it (:func:`~hintik.sim.spaces.pipe_geometry.pipe_point_clearance`:
+        exact along the straight runs; on the inside of a bend the true distance may be
+        larger)."""
+        x, c = self._tensors(points)
+        return pipe_point_clearance(x, c, None, float(self.radius))[0].numpy()
+
+    def inside(self, points: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: in the open free space (before the bulkhead, through its
+        opening, or within the radius of the centerline past it)."""
+        x, c = self._tensors(points)
+        return pipe_free(x, c, None, float(self.radius))[0].numpy()
+
+    def surfaces(self) -> Surfaces:
+        """The round wall, the bulkhead (out to 2.5 radii) and the centerline."""
+        c = np.asarray(self.centerline, dtype=float)
+        r = float(self.radius)
+        return Surfaces(tube=tube_surface(c, r), bulkhead=bulkhead_surface(c[0], c[1] - c[0], r),
+                        axis_line=c)
+
+    def contact_point(self, joints: np.ndarray) -> np.ndarray:
+        """``(3,)`` [m] of 65 points a link, the one of least :meth:`wall_distance`."""
+        pts = np.asarray(joints, dtype=float)
+        s = np.linspace(0.0, 1.0, 65)[:, None, None]
+        samples = (pts[:-1] + s * (pts[1:] - pts[:-1])).reshape(-1, 3)
+        return samples[int(self.wall_distance(samples).argmin())]  # type: ignore[no-any-return]
+
+    def start_pose(self, arm: Arm, depth: float | None = None, seed: Any = 0,
+                   **options: Any) -> np.ndarray:
+        """``(n,)`` [rad] :func:`hintik.sim.spaces.start_pose.round_start_pose`: the arm
+        behind the bulkhead, ``-depth`` (default 0.03 m) before the mouth."""
+        return round_start_pose(arm, self, depth, seed, options)
 
 
 def pipe(
