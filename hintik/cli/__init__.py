@@ -1,4 +1,4 @@
-"""The ``hintik`` command line: run, plot, reproduce, bench, sweep, sweep-report, list.
+"""The ``hintik`` command line: run, plot, reproduce, bench, sweep, sweep-report, list, show.
 
 One module per command, each adding its subparser (``add_parser``); what they share
 (the parser class, ``--theta0``, the error handling) is :mod:`hintik.cli.common`.
@@ -18,13 +18,14 @@ from hintik.cli import plot as _plot
 from hintik.cli import report as _report
 from hintik.cli import reproduce as _reproduce
 from hintik.cli import run as _run
+from hintik.cli import show as _show
 from hintik.cli import sweep as _sweep
 from hintik.cli.common import Parser, dispatch
 
 __all__ = ["main"]
 
 #: the commands, in the order ``hintik --help`` lists them
-_COMMANDS = (_run, _plot, _reproduce, _bench, _sweep, _report, _list)
+_COMMANDS = (_run, _plot, _reproduce, _bench, _sweep, _report, _list, _show)
 
 
 def _parser() -> argparse.ArgumentParser:

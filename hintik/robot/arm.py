@@ -458,6 +458,8 @@ class Arm:
         self.root_link: str = root_link
         self.end_link: str = end_link
         self._joints = chain_joints
+        #: yourdfpy's links by name (their ``collisions`` give the bodies: hintik.robot.bodies)
+        self._links: dict[str, Any] = {lk.name: lk for lk in robot.links}
         self._origins = _origins(chain_joints, where)
         movable = [j for j in chain_joints if j.type != "fixed"]
         if not movable:
