@@ -5,6 +5,7 @@ mesh files are found as URDFs name them, and a missing one is one clear error.""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -228,3 +229,54 @@ def test_hintik_show_prints_the_bodies_and_refuses_a_missing_mesh(tmp_path, caps
     assert main(["show", gone.source]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "link 'l0'" in err[0] and "gone.stl" in err[0]
+
+
+def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
+    """URDF's rpy: R = Rz(y) Ry(p) Rx(r)."""
+    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
+                              math.cos(y), math.sin(y))
+    return (np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+            @ np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+            @ np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]]))
+
+
+@pytest.mark.parametrize("urdf, end", [("ur_description/urdf/ur5_robot.urdf", "tool0"),
+                                       ("panda_description/urdf/panda.urdf", "panda_hand")])
+def test_vendor_collision_meshes_are_inside_their_capsules(urdf: str, end: str) -> None:
+    """example-robot-data's UR5 and Panda with their own collision meshes: every vertex of
+    every mesh, placed by the URDF's <origin> and scale as read here (ElementTree, not
+    yourdfpy), lies inside its link's capsule."""
+    import importlib.metadata
+    from xml.etree import ElementTree
+
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed (the test extra)")
+    root = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+    arm = Arm(root / urdf, end_link=end)
+    bodies = arm_bodies(arm)
+    xml = ElementTree.parse(root / urdf).getroot()
+    checked = 0
+    for link in xml.iter("link"):
+        name = link.get("name")
+        if name not in arm.frame_names:
+            continue
+        cols = link.findall("collision")
+        ks = [k for k in range(len(bodies)) if bodies.link[k] == name]
+        assert len(ks) == len(cols) or (not cols and name in bodies.without)
+        for col, k in zip(cols, ks, strict=False):
+            mesh = col.find("geometry/mesh")
+            if mesh is None:
+                continue
+            o = col.find("origin")
+            attr = {} if o is None else o.attrib
+            xyz = np.array([float(v) for v in attr.get("xyz", "0 0 0").split()])
+            rpy = [float(v) for v in attr.get("rpy", "0 0 0").split()]
+            scale = np.array([float(v) for v in (mesh.get("scale") or "1 1 1").split()])
+            path = root / mesh.get("filename").split("/robots/", 1)[1]
+            v = np.asarray(trimesh.load(path, force="mesh").vertices) * scale
+            v = v @ _rpy_matrix(*rpy).T + xyz
+            assert point_segment(v, bodies.a[k], bodies.b[k]).max() <= bodies.radius[k] + 1e-9
+            checked += 1
+    assert checked >= 6
