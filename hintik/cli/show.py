@@ -11,12 +11,12 @@ __all__ = ["add_parser"]
 
 def _cmd_show(a: argparse.Namespace) -> int:
     from hintik.robot.arm import Arm
-    from hintik.robot.bodies import SelfCollision, arm_bodies
+    from hintik.robot.bodies import arm_bodies, self_pairs
 
     arm = Arm(a.robot, end_link=a.end_link)
     bodies = arm_bodies(arm, radius=a.radius, search_path=a.search_path or (),
                         missing="default" if a.missing_default else "error")
-    pairs = SelfCollision(arm, bodies).pairs
+    pairs = self_pairs(arm, bodies)
     rows = [{"link": bodies.link[k], "frame": arm.frame_names[int(bodies.frame[k])],
              "a_m": [round(float(x), 6) for x in bodies.a[k]],
              "b_m": [round(float(x), 6) for x in bodies.b[k]],

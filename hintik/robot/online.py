@@ -477,7 +477,7 @@ def _components(
     """The controller and hint generator for ``arm``, chosen and refused by the arms they
     declare they serve (``arms``), never by their names."""
     ctrl = controller or make_controller(cfg.controller, **cfg.controller_options)
-    ctrl.check_arm(arm.name, arm.kind)
+    ctrl.check_arm(arm)
     hintgen = None
     if ctrl.uses_hint:
         hintgen = hint or hint_for(arm, cfg.hint, **cfg.hint_options)

@@ -108,7 +108,7 @@ def plan(
         cfg = _run_config(params, [e.params for e in members[:1]], spec.source)  # validates
         try:  # a controller the arm cannot take is refused here, before any batch runs
             arm = cache.arm(params["robot"])
-            CONTROLLERS[cfg.controller].check_arm(arm.name, arm.kind)
+            CONTROLLERS[cfg.controller].check_arm(arm)
         except ConfigError as exc:
             raise ConfigError(f"{spec.source}: {exc}") from None
         src = cache.robot_source(params["robot"])

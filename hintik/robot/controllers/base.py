@@ -160,15 +160,15 @@ class Controller(ABC):
     per_episode: ClassVar[tuple[str, ...]] = ("theta0",)
 
     @classmethod
-    def check_arm(cls, arm_name: str, kind: str) -> None:
-        """Raise :class:`ConfigError` (one line) if this controller does not serve the arm
-        ``arm_name`` of ``kind`` (``"planar"`` or ``"spatial"``: :attr:`Arm.kind`)."""
-        if cls.arms in ("any", kind):
+    def check_arm(cls, arm: Any) -> None:
+        """Raise :class:`ConfigError` (one line) if this controller does not serve ``arm``
+        (an :class:`~hintik.robot.arm.Arm`: :meth:`~hintik.robot.arm.Arm.served_by`)."""
+        if arm.served_by(cls.arms):
             return
         note = f" ({cls.arms_note})" if cls.arms_note else ""
         instead = f": use {cls.instead!r}" if cls.instead else ""
         raise ConfigError(f"controller {cls.name!r} is for {cls.arms} arms{note} and "
-                          f"{arm_name} is {kind}{instead}")
+                          f"{arm.name} is {arm.kind}{instead}")
 
     def use_arm(self, arm: Any) -> None:  # noqa: B027 (an optional hook)
         """Told the arm before :meth:`reset` (for a controller that needs its layout; the
